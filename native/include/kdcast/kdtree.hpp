@@ -1,0 +1,200 @@
+// The kd-tree: 8-byte nodes, a triangle-reference array the leaves index, and front-to-back
+// traversal with a fixed-size stack. The tree knows nothing about how it was built
+// (see sweep_builder.hpp).
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "kdcast/bbox.hpp"
+#include "kdcast/mesh.hpp"
+#include "kdcast/ray.hpp"
+#include "kdcast/triangle.hpp"
+
+namespace kdcast {
+
+// pbrt-style compact node. The low two bits of `bits_` say leaf (3) or split axis (0..2); the
+// upper 30 bits hold the leaf's reference count or the index of the interior node's above
+// (right) child. The below child is always stored right after its parent, so it needs no index.
+class KdNode {
+public:
+    static KdNode leaf(std::uint32_t first_ref, std::uint32_t count) {
+        KdNode n;
+        n.payload_.first_ref = first_ref;
+        n.bits_ = (count << 2) | 3u;
+        return n;
+    }
+    static KdNode interior(int axis, float split, std::uint32_t above_child) {
+        KdNode n;
+        n.payload_.split = split;
+        n.bits_ = (above_child << 2) | std::uint32_t(axis);
+        return n;
+    }
+    bool is_leaf() const { return (bits_ & 3u) == 3u; }
+    int split_axis() const { return int(bits_ & 3u); }
+    float split_position() const { return payload_.split; }
+    std::uint32_t above_child() const { return bits_ >> 2; }
+    std::uint32_t ref_count() const { return bits_ >> 2; }
+    std::uint32_t first_ref() const { return payload_.first_ref; }
+    // Used when subtrees built in parallel are spliced into one array.
+    void relocate(std::uint32_t node_offset, std::uint32_t ref_offset) {
+        if (is_leaf()) payload_.first_ref += ref_offset;
+        else bits_ += node_offset << 2;
+    }
+    static constexpr std::uint32_t max_index = (1u << 30) - 1;
+
+private:
+    union {
+        float split;
+        std::uint32_t first_ref;
+    } payload_{};
+    std::uint32_t bits_ = 3u;
+};
+static_assert(sizeof(KdNode) == 8, "nodes must stay 8 bytes");
+
+struct KdTreeStats {
+    std::size_t triangles = 0, nodes = 0, leaves = 0, empty_leaves = 0, references = 0;
+    int min_depth = 0, max_depth = 0;  // over leaves
+    double sah_cost = 0.0;             // expected cost of a random ray, per the SAH
+    double build_seconds = 0.0;
+    std::size_t memory_bytes = 0;
+};
+
+class KdTree {
+public:
+    // Deepest tree the fixed traversal stack supports; builders clamp max_depth to it.
+    static constexpr int max_supported_depth = 64;
+
+    KdTree() = default;
+    KdTree(Mesh mesh, BBox3f bounds, std::vector<KdNode> nodes, std::vector<std::uint32_t> refs)
+        : mesh_(std::move(mesh)), bounds_(bounds), nodes_(std::move(nodes)), refs_(std::move(refs)) {}
+
+    const Mesh& mesh() const { return mesh_; }
+    const BBox3f& bounds() const { return bounds_; }
+    const std::vector<KdNode>& nodes() const { return nodes_; }
+    const std::vector<std::uint32_t>& refs() const { return refs_; }
+    KdTreeStats& stats() { return stats_; }
+    const KdTreeStats& stats() const { return stats_; }
+
+    bool intersect(const Ray& ray, Hit& hit) const { return traverse<false>(ray, &hit); }
+    bool occluded(const Ray& ray) const { return traverse<true>(ray, nullptr); }
+
+    std::size_t memory_bytes() const {
+        return mesh_.memory_bytes() + nodes_.capacity() * sizeof(KdNode) + refs_.capacity() * sizeof(std::uint32_t);
+    }
+
+    // Calls visit(node_index, box, depth) for every node, parents before children.
+    template <class Visit>
+    void for_each_node(Visit&& visit) const {
+        if (nodes_.empty()) return;
+        struct Item { std::uint32_t node; BBox3f box; int depth; };
+        std::vector<Item> stack{{0u, bounds_, 0}};
+        while (!stack.empty()) {
+            Item it = stack.back();
+            stack.pop_back();
+            visit(it.node, it.box, it.depth);
+            const KdNode& n = nodes_[it.node];
+            if (n.is_leaf()) continue;
+            BBox3f below = it.box, above = it.box;
+            below.upper[n.split_axis()] = n.split_position();
+            above.lower[n.split_axis()] = n.split_position();
+            stack.push_back({n.above_child(), above, it.depth + 1});
+            stack.push_back({it.node + 1, below, it.depth + 1});
+        }
+    }
+
+private:
+    // Slab test against the root box: the segment [t0, t1] of the ray inside it.
+    bool clip_to_bounds(const Ray& ray, const Vec3f& inv_dir, float& t0, float& t1) const {
+        t0 = ray.tmin;
+        t1 = ray.tmax;
+        for (int a = 0; a < 3; ++a) {
+            float tn = (bounds_.lower[a] - ray.origin[a]) * inv_dir[a];
+            float tf = (bounds_.upper[a] - ray.origin[a]) * inv_dir[a];
+            if (tn > tf) std::swap(tn, tf);
+            // NaN from 0 * inf (origin on a slab face of an axis-parallel ray) keeps the old value.
+            if (tn > t0) t0 = tn;
+            if (tf < t1) t1 = tf;
+        }
+        // Widen a little: the slab test rounds, and a hit on the root box's face must survive.
+        const float slack = 1e-6f * std::max(std::abs(t0), std::abs(t1));
+        t0 = std::max(ray.tmin, t0 - slack);
+        t1 = std::min(ray.tmax, t1 + slack);
+        return t0 <= t1;
+    }
+
+    template <bool AnyHit>
+    bool traverse(const Ray& ray, Hit* hit) const {
+        if (nodes_.empty()) return false;
+        const Vec3f inv_dir(1.0f / ray.direction.x, 1.0f / ray.direction.y, 1.0f / ray.direction.z);
+        float t_enter, t_exit;
+        if (!clip_to_bounds(ray, inv_dir, t_enter, t_exit)) return false;
+        const RayShear rs(ray);
+        struct Todo { std::uint32_t node; float t0, t1; };
+        Todo todo[max_supported_depth + 1];
+        int todo_size = 0;
+        float closest = ray.tmax;
+        bool found = false;
+        std::uint32_t node_index = 0;
+        float t0 = t_enter, t1 = t_exit;
+        for (;;) {
+            // A hit closer than this node's entry is final: nothing behind can be nearer.
+            if (!AnyHit && found && closest < t0) break;
+            const KdNode& node = nodes_[node_index];
+            if (!node.is_leaf()) {
+                const int axis = node.split_axis();
+                const float split = node.split_position();
+                const float o = ray.origin[axis];
+                const float t_plane = (split - o) * inv_dir[axis];
+                // `first` is the child the ray is in just before it reaches the plane.
+                const bool below_first = o < split || (o == split && ray.direction[axis] > 0.0f);
+                const std::uint32_t first = below_first ? node_index + 1 : node.above_child();
+                const std::uint32_t second = below_first ? node.above_child() : node_index + 1;
+                // t_plane is rounded; widening both sides by a relative sliver keeps a hit that
+                // lies exactly on the plane inside both children's intervals.
+                const float slack = 1e-6f * std::abs(t_plane);
+                if (std::isnan(t_plane)) {
+                    // The ray runs inside the plane: triangles touching it may sit on either side.
+                    todo[todo_size++] = {second, t0, t1};
+                    node_index = first;
+                } else if (t_plane > t1 + slack || t_plane < 0.0f) {
+                    node_index = first;
+                } else if (t_plane < t0 - slack) {
+                    node_index = second;
+                } else {
+                    todo[todo_size++] = {second, std::max(t0, t_plane - slack), t1};
+                    node_index = first;
+                    t1 = std::min(t1, t_plane + slack);
+                }
+                continue;
+            }
+            const std::uint32_t count = node.ref_count();
+            const std::uint32_t* refs = refs_.data() + node.first_ref();
+            for (std::uint32_t i = 0; i < count; ++i) {
+                const std::uint32_t tri = refs[i];
+                float t, u, v;
+                if (intersect_watertight(rs, mesh_.corners(tri), ray.tmin, closest, t, u, v)) {
+                    if (AnyHit) return true;
+                    if (!found || t < closest || (t == closest && std::int32_t(tri) < hit->triangle)) {
+                        closest = t;
+                        hit->t = t; hit->u = u; hit->v = v; hit->triangle = std::int32_t(tri);
+                        found = true;
+                    }
+                }
+            }
+            if (todo_size == 0) break;
+            --todo_size;
+            node_index = todo[todo_size].node;
+            t0 = todo[todo_size].t0;
+            t1 = todo[todo_size].t1;
+        }
+        return found;
+    }
+
+    Mesh mesh_;
+    BBox3f bounds_;
+    std::vector<KdNode> nodes_;
+    std::vector<std::uint32_t> refs_;
+    KdTreeStats stats_;
+};
+
+}  // namespace kdcast

@@ -1,0 +1,153 @@
+// Input validation and numpy conversion shared by every binding file.
+// Every check names the argument and the first offending row, so a user can find it.
+#pragma once
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "kdcast/mesh.hpp"
+#include "kdcast/ray.hpp"
+#include "kdcast/vec.hpp"
+
+namespace kdcast::bindings {
+
+namespace py = pybind11;
+
+inline std::string shape_string(const py::array& a) {
+    std::string s = "(";
+    for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+    return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+inline py::array as_array(const py::handle& obj, const char* name) {
+    if (obj.is_none()) throw py::type_error(std::string(name) + " must be an array, got None");
+    py::array a = py::array::ensure(obj);
+    if (!a) throw py::type_error(std::string(name) + " must be array-like");
+    return a;
+}
+
+inline void require_kind(const py::array& a, const char* name, const char* kinds, const char* what) {
+    const char kind = a.dtype().kind();
+    if (std::string(kinds).find(kind) == std::string::npos)
+        throw py::type_error(std::string(name) + " must have a " + what + " dtype, got " +
+                             std::string(py::str(a.dtype())));
+}
+
+inline void require_rows3(const py::array& a, const char* name, const char* letter) {
+    if (a.ndim() != 2 || a.shape(1) != 3)
+        throw py::value_error(std::string(name) + " must have shape (" + letter + ", 3), got " + shape_string(a));
+}
+
+// (N, 3) real array -> float64 rows, checked finite and inside float32's range.
+inline py::array_t<double, py::array::c_style> finite_rows3(const py::handle& obj, const char* name,
+                                                             const char* letter) {
+    py::array a = as_array(obj, name);
+    require_kind(a, name, "fiu", "floating-point");
+    require_rows3(a, name, letter);
+    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+    const double* p = d.data();
+    const double limit = double(std::numeric_limits<float>::max());
+    for (py::ssize_t i = 0; i < d.shape(0); ++i) {
+        for (int k = 0; k < 3; ++k) {
+            const double x = p[3 * i + k];
+            if (std::isnan(x)) throw py::value_error(std::string(name) + "[" + std::to_string(i) + "] has a NaN coordinate");
+            if (!std::isfinite(x)) throw py::value_error(std::string(name) + "[" + std::to_string(i) + "] has an infinite coordinate");
+            if (std::abs(x) > limit)
+                throw py::value_error(std::string(name) + "[" + std::to_string(i) + "] is outside the float32 range");
+        }
+    }
+    return d;
+}
+
+inline std::vector<Vec3f> to_vec3f(const py::array_t<double, py::array::c_style>& d) {
+    std::vector<Vec3f> out(std::size_t(d.shape(0)));
+    const double* p = d.data();
+    for (std::size_t i = 0; i < out.size(); ++i) out[i] = Vec3f(float(p[3 * i]), float(p[3 * i + 1]), float(p[3 * i + 2]));
+    return out;
+}
+
+// vertices (V, 3) real, triangles (F, 3) integer with every index in [0, V).
+inline Mesh mesh_from_arrays(const py::handle& vertices, const py::handle& triangles) {
+    std::vector<Vec3f> verts = to_vec3f(finite_rows3(vertices, "vertices", "V"));
+    py::array t = as_array(triangles, "triangles");
+    require_kind(t, "triangles", "iu", "integer");
+    require_rows3(t, "triangles", "F");
+    if (t.shape(0) > py::ssize_t(std::numeric_limits<std::int32_t>::max()))
+        throw py::value_error("triangles: at most 2^31 - 1 triangles are supported");
+    auto ti = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(t);
+    const std::int64_t* p = ti.data();
+    const std::int64_t n_verts = std::int64_t(verts.size());
+    std::vector<std::array<std::uint32_t, 3>> tris(std::size_t(ti.shape(0)));
+    for (std::size_t i = 0; i < tris.size(); ++i) {
+        for (int k = 0; k < 3; ++k) {
+            const std::int64_t idx = p[3 * i + k];
+            if (idx < 0 || idx >= n_verts)
+                throw py::value_error("triangles[" + std::to_string(i) + "] has index " + std::to_string(idx) +
+                                      " outside [0, " + std::to_string(n_verts) + ")");
+            tris[i][std::size_t(k)] = std::uint32_t(idx);
+        }
+    }
+    return Mesh(std::move(verts), std::move(tris));
+}
+
+// Per-ray interval bound: a scalar (broadcast) or an (R,) array. NaN is rejected.
+inline std::vector<float> ray_bounds(const py::handle& obj, std::size_t count, const char* name, float fallback) {
+    std::vector<float> out(count, fallback);
+    if (obj.is_none()) return out;
+    py::array a = as_array(obj, name);
+    require_kind(a, name, "fiu", "floating-point");
+    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+    if (d.ndim() == 0 || (d.ndim() == 1 && d.shape(0) == 1)) {
+        std::fill(out.begin(), out.end(), float(d.data()[0]));
+    } else if (d.ndim() == 1 && std::size_t(d.shape(0)) == count) {
+        for (std::size_t i = 0; i < count; ++i) out[i] = float(d.data()[i]);
+    } else {
+        throw py::value_error(std::string(name) + " must be a scalar or have shape (" + std::to_string(count) +
+                              ",), got " + shape_string(d));
+    }
+    for (std::size_t i = 0; i < count; ++i)
+        if (std::isnan(out[i])) throw py::value_error(std::string(name) + "[" + std::to_string(i) + "] is NaN");
+    return out;
+}
+
+// origins and directions (R, 3), finite, no zero-length direction; t_min/t_max scalar or (R,).
+inline std::vector<Ray> rays_from_arrays(const py::handle& origins, const py::handle& directions,
+                                         const py::handle& t_min, const py::handle& t_max) {
+    auto o = finite_rows3(origins, "origins", "R");
+    auto d = finite_rows3(directions, "directions", "R");
+    if (o.shape(0) != d.shape(0))
+        throw py::value_error("origins and directions must have the same number of rows, got " +
+                              std::to_string(o.shape(0)) + " and " + std::to_string(d.shape(0)));
+    const std::size_t n = std::size_t(o.shape(0));
+    std::vector<float> lo = ray_bounds(t_min, n, "t_min", 0.0f);
+    std::vector<float> hi = ray_bounds(t_max, n, "t_max", std::numeric_limits<float>::infinity());
+    std::vector<Ray> rays(n);
+    const double* po = o.data();
+    const double* pd = d.data();
+    for (std::size_t i = 0; i < n; ++i) {
+        Ray& r = rays[i];
+        r.origin = Vec3f(float(po[3 * i]), float(po[3 * i + 1]), float(po[3 * i + 2]));
+        r.direction = Vec3f(float(pd[3 * i]), float(pd[3 * i + 1]), float(pd[3 * i + 2]));
+        if (r.direction.x == 0.0f && r.direction.y == 0.0f && r.direction.z == 0.0f)
+            throw py::value_error("directions[" + std::to_string(i) + "] has zero length");
+        if (std::isinf(lo[i]) && lo[i] > 0) throw py::value_error("t_min[" + std::to_string(i) + "] is +inf");
+        r.tmin = lo[i];
+        r.tmax = hi[i];
+    }
+    return rays;
+}
+
+inline int threads_arg(const py::handle& threads) {
+    if (threads.is_none()) return 0;
+    const int n = threads.cast<int>();
+    if (n < 1) throw py::value_error("threads must be >= 1 (or None for all cores), got " + std::to_string(n));
+    return n;
+}
+
+}  // namespace kdcast::bindings

@@ -1,0 +1,13 @@
+// The Python module kdcast._kdcast: each binding file registers its part.
+#include <pybind11/pybind11.h>
+
+namespace py = pybind11;
+
+namespace kdcast::bindings {
+void bind_core(py::module_& m);
+}
+
+PYBIND11_MODULE(_kdcast, m) {
+    m.doc() = "kdcast native core: SAH kd-tree (Wald & Havran sweep), brute force, queries";
+    kdcast::bindings::bind_core(m);
+}
