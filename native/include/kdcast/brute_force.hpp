@@ -18,6 +18,7 @@ public:
         float tmax = ray.tmax;
         bool found = false;
         for (std::size_t i = 0; i < mesh_.size(); ++i) {
+            if (mesh_.degenerate(i)) continue;
             float t, u, v;
             if (intersect_watertight(rs, mesh_.corners(i), ray.tmin, tmax, t, u, v) && (!found || t < hit.t)) {
                 hit.t = t; hit.u = u; hit.v = v; hit.triangle = std::int32_t(i);
@@ -31,6 +32,7 @@ public:
     bool occluded(const Ray& ray) const {
         const RayShear rs(ray);
         for (std::size_t i = 0; i < mesh_.size(); ++i) {
+            if (mesh_.degenerate(i)) continue;
             float t, u, v;
             if (intersect_watertight(rs, mesh_.corners(i), ray.tmin, ray.tmax, t, u, v)) return true;
         }

@@ -1,0 +1,20 @@
+"""kdcast: an SAH kd-tree (Wald & Havran 2006 sweep build) for ray casting triangle scenes.
+
+The heavy lifting is in the native module ``kdcast._kdcast``; this package re-exports it and adds
+the small pieces that read better in Python.
+"""
+from ._kdcast import *  # noqa: F401,F403  (KdTree, BruteForce, Hits, sweep_trace, ...)
+from ._kdcast import _sweep_step_locations
+
+__version__ = "0.1.0"
+
+SWEEP_STEPS = ("gather", "sort", "group", "sweep", "terminate", "split_plane", "classify", "clip")
+
+
+def sweep_steps():
+    """Where each step of the sweep builder lives in the source.
+
+    Returns ``{step: (file, first_line, last_line)}`` with ``file`` relative to the repository root.
+    The line numbers are recorded by markers in the C++ source when the module is compiled.
+    """
+    return dict(_sweep_step_locations())

@@ -1,0 +1,271 @@
+// Python bindings of the core: KdTree, BruteForce, batched queries, sweep inspection.
+// Arguments are validated here with the GIL held; the work itself runs with the GIL released.
+#include <pybind11/stl.h>
+
+#include <memory>
+#include <optional>
+
+#include "common.hpp"
+#include "kdcast/brute_force.hpp"
+#include "kdcast/kdtree.hpp"
+#include "kdcast/sweep_builder.hpp"
+#include "kdcast/thread_pool.hpp"
+
+namespace kdcast::bindings {
+
+namespace {
+
+// The closest-hit results of a batch, as numpy arrays.
+struct Hits {
+    py::array_t<float> t;
+    py::array_t<std::int32_t> triangle;
+    py::array_t<float> u, v;
+};
+
+// Rays per chunk handed to a worker: large enough to amortise the atomic, small enough to balance.
+constexpr std::size_t query_grain = 1024;
+
+template <class Accel>
+Hits intersect_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
+                     const py::handle& t_min, const py::handle& t_max, const py::handle& threads) {
+    const std::vector<Ray> rays = rays_from_arrays(origins, directions, t_min, t_max);
+    const int n_threads = threads_arg(threads);
+    const py::ssize_t n = py::ssize_t(rays.size());
+    Hits out{py::array_t<float>(n), py::array_t<std::int32_t>(n), py::array_t<float>(n), py::array_t<float>(n)};
+    float* t = out.t.mutable_data();
+    std::int32_t* tri = out.triangle.mutable_data();
+    float* u = out.u.mutable_data();
+    float* v = out.v.mutable_data();
+    {
+        py::gil_scoped_release release;
+        parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
+            for (std::size_t i = b; i < e; ++i) {
+                Hit h;
+                accel.intersect(rays[i], h);
+                t[i] = h.t; tri[i] = h.triangle; u[i] = h.u; v[i] = h.v;
+            }
+        });
+    }
+    return out;
+}
+
+template <class Accel>
+py::array_t<bool> occluded_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
+                                 const py::handle& t_max, const py::handle& t_min, const py::handle& threads) {
+    if (t_max.is_none()) throw py::type_error("occluded() needs t_max (a scalar or one value per ray)");
+    const std::vector<Ray> rays = rays_from_arrays(origins, directions, t_min, t_max);
+    const int n_threads = threads_arg(threads);
+    py::array_t<bool> out(py::ssize_t(rays.size()));
+    bool* o = out.mutable_data();
+    {
+        py::gil_scoped_release release;
+        parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
+            for (std::size_t i = b; i < e; ++i) o[i] = accel.occluded(rays[i]);
+        });
+    }
+    return out;
+}
+
+SweepConfig make_config(double traversal_cost, double intersection_cost, double empty_bonus,
+                        const std::optional<int>& max_depth, bool clip, const py::handle& threads) {
+    SweepConfig c;
+    c.traversal_cost = float(traversal_cost);
+    c.intersection_cost = float(intersection_cost);
+    c.empty_bonus = float(empty_bonus);
+    if (max_depth) {
+        if (*max_depth < 0 || *max_depth > KdTree::max_supported_depth)
+            throw py::value_error("max_depth must be in [0, " + std::to_string(KdTree::max_supported_depth) +
+                                  "], got " + std::to_string(*max_depth));
+        c.max_depth = *max_depth;
+    }
+    c.clip = clip;
+    c.threads = threads_arg(threads);
+    return c;
+}
+
+py::dict stats_dict(const KdTreeStats& s) {
+    py::dict d;
+    d["triangles"] = s.triangles;
+    d["nodes"] = s.nodes;
+    d["leaves"] = s.leaves;
+    d["empty_leaves"] = s.empty_leaves;
+    d["min_depth"] = s.min_depth;
+    d["max_depth"] = s.max_depth;
+    d["references"] = s.references;
+    d["sah_cost"] = s.sah_cost;
+    d["build_seconds"] = s.build_seconds;
+    d["memory_bytes"] = s.memory_bytes;
+    return d;
+}
+
+py::tuple boxes(const KdTree& tree) {
+    const py::ssize_t n = py::ssize_t(tree.nodes().size());
+    py::array_t<float> lower({n, py::ssize_t(3)}), upper({n, py::ssize_t(3)});
+    py::array_t<std::int32_t> depth(n);
+    float* lo = lower.mutable_data();
+    float* hi = upper.mutable_data();
+    std::int32_t* d = depth.mutable_data();
+    std::size_t i = 0;
+    tree.for_each_node([&](std::uint32_t, const BBox3f& box, int node_depth) {
+        for (int k = 0; k < 3; ++k) { lo[3 * i + k] = box.lower[k]; hi[3 * i + k] = box.upper[k]; }
+        d[i] = node_depth;
+        ++i;
+    });
+    return py::make_tuple(lower, upper, depth);
+}
+
+// One entry per node in boxes() order: the leaf's triangle indices, or None for interior nodes.
+py::list leaf_triangles(const KdTree& tree) {
+    py::list out;
+    tree.for_each_node([&](std::uint32_t index, const BBox3f&, int) {
+        const KdNode& n = tree.nodes()[index];
+        if (!n.is_leaf()) {
+            out.append(py::none());
+            return;
+        }
+        py::array_t<std::int32_t> tris(py::ssize_t(n.ref_count()));
+        for (std::uint32_t k = 0; k < n.ref_count(); ++k) tris.mutable_data()[k] = std::int32_t(tree.refs()[n.first_ref() + k]);
+        out.append(tris);
+    });
+    return out;
+}
+
+const char* event_type_name(EventType t) {
+    switch (t) {
+        case EventType::end: return "end";
+        case EventType::planar: return "planar";
+        case EventType::start: return "start";
+    }
+    return "?";
+}
+
+BBox3f voxel_arg(const py::handle& lower, const py::handle& upper) {
+    auto lo = finite_rows3(py::array::ensure(lower).reshape({1, 3}), "voxel_lower", "1");
+    auto hi = finite_rows3(py::array::ensure(upper).reshape({1, 3}), "voxel_upper", "1");
+    const BBox3f box(to_vec3f(lo)[0], to_vec3f(hi)[0]);
+    if (box.empty()) throw py::value_error("voxel_lower must not exceed voxel_upper on any axis");
+    return box;
+}
+
+py::dict sweep_trace(const py::handle& vertices, const py::handle& triangles, const py::handle& voxel_lower,
+                     const py::handle& voxel_upper, double traversal_cost, double intersection_cost,
+                     double empty_bonus, bool clip) {
+    const Mesh mesh = mesh_from_arrays(vertices, triangles);
+    const BBox3f voxel = voxel_arg(voxel_lower, voxel_upper);
+    const SweepBuilder builder(make_config(traversal_cost, intersection_cost, empty_bonus, std::nullopt, clip, py::int_(1)));
+    const SweepTrace tr = builder.trace(mesh, voxel);
+    py::list events, groups, candidates;
+    for (int axis = 0; axis < 3; ++axis) {
+        py::list ev, gr;
+        for (const SweepEvent& e : tr.events[axis]) ev.append(py::make_tuple(e.position, event_type_name(e.type), e.ref));
+        for (const EventGroup& g : tr.groups[axis]) gr.append(py::make_tuple(g.position, g.ends, g.planars, g.starts));
+        events.append(ev);
+        groups.append(gr);
+    }
+    for (const SweepCandidate& c : tr.candidates)
+        candidates.append(py::make_tuple(c.axis, c.position, c.n_left, c.n_planar, c.n_right, c.cost_planar_left,
+                                         c.cost_planar_right));
+    py::dict d;
+    d["events"] = events;
+    d["groups"] = groups;
+    d["candidates"] = candidates;
+    if (tr.best.valid()) {
+        py::dict b;
+        b["axis"] = tr.best.axis;
+        b["position"] = tr.best.position;
+        b["side"] = tr.best.side == PlanarSide::left ? "left" : "right";
+        b["cost"] = tr.best.cost;
+        b["n_left"] = tr.best.n_left;
+        b["n_planar"] = tr.best.n_planar;
+        b["n_right"] = tr.best.n_right;
+        d["best"] = b;
+    } else {
+        d["best"] = py::none();
+    }
+    d["leaf_cost"] = tr.leaf_cost;
+    d["split"] = tr.split;
+    return d;
+}
+
+}  // namespace
+
+void bind_core(py::module_& m) {
+    py::class_<Hits>(m, "Hits", "Closest-hit results of a ray batch: t (inf on miss), triangle (-1 on miss), u, v.")
+        .def_readonly("t", &Hits::t)
+        .def_readonly("triangle", &Hits::triangle)
+        .def_readonly("u", &Hits::u)
+        .def_readonly("v", &Hits::v)
+        .def_property_readonly("hit", [](const Hits& h) {
+            py::array_t<bool> mask(h.triangle.size());
+            for (py::ssize_t i = 0; i < h.triangle.size(); ++i) mask.mutable_data()[i] = h.triangle.data()[i] >= 0;
+            return mask;
+        }, "bool mask of the rays that hit")
+        .def("__len__", [](const Hits& h) { return h.t.size(); })
+        .def("__repr__", [](const Hits& h) { return "<kdcast.Hits of " + std::to_string(h.t.size()) + " rays>"; });
+
+    py::class_<KdTree, std::shared_ptr<KdTree>>(m, "KdTree",
+        "SAH kd-tree over a triangle mesh, built with the O(N log^2 N) sweep of Wald & Havran 2006.")
+        .def(py::init([](const py::handle& vertices, const py::handle& triangles, double traversal_cost,
+                         double intersection_cost, double empty_bonus, std::optional<int> max_depth, bool clip,
+                         const py::handle& threads) {
+                 const SweepBuilder builder(
+                     make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads));
+                 Mesh mesh = mesh_from_arrays(vertices, triangles);
+                 py::gil_scoped_release release;
+                 return std::make_shared<KdTree>(builder.build(std::move(mesh)));
+             }),
+             py::arg("vertices"), py::arg("triangles"), py::kw_only(), py::arg("traversal_cost") = 15.0,
+             py::arg("intersection_cost") = 20.0, py::arg("empty_bonus") = 0.8, py::arg("max_depth") = py::none(),
+             py::arg("clip") = true, py::arg("threads") = py::none())
+        .def_property_readonly("stats", [](const KdTree& t) { return stats_dict(t.stats()); })
+        .def_property_readonly("bounds", [](const KdTree& t) {
+            const BBox3f& b = t.bounds();
+            return py::make_tuple(py::make_tuple(b.lower.x, b.lower.y, b.lower.z), py::make_tuple(b.upper.x, b.upper.y, b.upper.z));
+        })
+        .def("intersect", &intersect_batch<KdTree>, py::arg("origins"), py::arg("directions"),
+             py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none(),
+             "Closest hit of each ray with t in [t_min, t_max].")
+        .def("occluded", &occluded_batch<KdTree>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
+             py::arg("t_min") = 0.0, py::arg("threads") = py::none(),
+             "Whether anything is hit with t in [t_min, t_max] (any hit, early exit).")
+        .def("boxes", &boxes, "(lower, upper, depth) of every node, parents before children.")
+        .def("leaf_triangles", &leaf_triangles, "Per node in boxes() order: a leaf's triangle indices, None for interior nodes.")
+        .def_static("default_max_depth", &SweepBuilder::default_max_depth, py::arg("triangles"),
+                    "round(8 + 1.3 log2 N): the depth limit used when max_depth is None.")
+        .def("__repr__", [](const KdTree& t) {
+            return "<kdcast.KdTree " + std::to_string(t.stats().triangles) + " triangles, " +
+                   std::to_string(t.stats().nodes) + " nodes>";
+        });
+
+    py::class_<BruteForce, std::shared_ptr<BruteForce>>(m, "BruteForce",
+        "The linear list: every ray tests every triangle. Same queries as KdTree.")
+        .def(py::init([](const py::handle& vertices, const py::handle& triangles) {
+                 return std::make_shared<BruteForce>(mesh_from_arrays(vertices, triangles));
+             }),
+             py::arg("vertices"), py::arg("triangles"))
+        .def_property_readonly("stats", [](const BruteForce& b) {
+            py::dict d;
+            d["triangles"] = b.mesh().size();
+            d["memory_bytes"] = b.memory_bytes();
+            return d;
+        })
+        .def("intersect", &intersect_batch<BruteForce>, py::arg("origins"), py::arg("directions"),
+             py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none())
+        .def("occluded", &occluded_batch<BruteForce>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
+             py::arg("t_min") = 0.0, py::arg("threads") = py::none())
+        .def("__repr__", [](const BruteForce& b) { return "<kdcast.BruteForce " + std::to_string(b.mesh().size()) + " triangles>"; });
+
+    m.def("sweep_trace", &sweep_trace, py::arg("vertices"), py::arg("triangles"), py::arg("voxel_lower"),
+          py::arg("voxel_upper"), py::kw_only(), py::arg("traversal_cost") = 15.0, py::arg("intersection_cost") = 20.0,
+          py::arg("empty_bonus") = 0.8, py::arg("clip") = true,
+          "Runs gather / sort / group / sweep / terminate / split-plane at one node and returns what each saw.");
+
+    m.def("_sweep_step_locations", [] {
+        py::dict d;
+        for (const auto& [name, file, first, last] : sweep_step_locations()) d[py::str(name)] = py::make_tuple(file, first, last);
+        return d;
+    });
+    m.def("hardware_threads", &hardware_threads, "Threads used when threads=None.");
+}
+
+}  // namespace kdcast::bindings

@@ -1,0 +1,480 @@
+// The O(N log^2 N) SAH sweep builder (Wald & Havran 2006, section 4.2), one function per step.
+//
+// Reading order follows the paper: gather_events -> sort_events -> group_events -> sweep_axis
+// (inside find_best_split) -> should_terminate -> choose_split_plane -> classify_and_clip, driven
+// by SweepBuilder::build / build_node. Each step sits between KDCAST_STEP_BEGIN/END markers so
+// kdcast.sweep_steps() can point a reader at the exact lines.
+#include "kdcast/sweep_builder.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+#include <thread>
+
+#include "kdcast/thread_pool.hpp"
+#include "kdcast/triangle.hpp"
+
+#ifndef KDCAST_SOURCE_PATH
+#define KDCAST_SOURCE_PATH __FILE__
+#endif
+
+// The markers record line numbers at compile time; nothing is typed in by hand.
+#define KDCAST_STEP_BEGIN(name) [[maybe_unused]] constexpr int step_##name##_first = __LINE__;
+#define KDCAST_STEP_END(name) [[maybe_unused]] constexpr int step_##name##_last = __LINE__;
+
+namespace kdcast {
+namespace {
+
+// A triangle reference inside one node: the triangle and its bounds clipped to the node's voxel.
+struct Ref {
+    std::uint32_t triangle;
+    BBox3f box;
+};
+
+// Events are sorted as packed 64-bit keys: position (as order-preserving bits), then type, then
+// the reference index. One integer compare replaces a three-field comparison, and the order is
+// total, so the build is deterministic whatever the thread count.
+using EventKey = std::uint64_t;
+constexpr std::uint32_t ref_index_bits = 30;
+constexpr std::uint32_t ref_index_mask = (1u << ref_index_bits) - 1;
+
+inline std::uint32_t order_bits(float f) {
+    f += 0.0f;  // -0 and +0 are one plane: map -0 to +0 so their events group together
+    std::uint32_t u;
+    std::memcpy(&u, &f, sizeof u);
+    return (u & 0x80000000u) ? ~u : (u | 0x80000000u);
+}
+inline float from_order_bits(std::uint32_t u) {
+    u = (u & 0x80000000u) ? (u & 0x7fffffffu) : ~u;
+    float f;
+    std::memcpy(&f, &u, sizeof f);
+    return f;
+}
+inline EventKey make_key(float position, EventType type, std::uint32_t ref) {
+    return (EventKey(order_bits(position)) << 32) | (EventKey(type) << ref_index_bits) | ref;
+}
+inline float key_position(EventKey k) { return from_order_bits(std::uint32_t(k >> 32)); }
+inline EventType key_type(EventKey k) { return EventType((std::uint32_t(k) >> ref_index_bits) & 3u); }
+inline std::uint32_t key_ref(EventKey k) { return std::uint32_t(k) & ref_index_mask; }
+
+struct CostModel {
+    double traversal, intersection, empty_bonus;
+
+    // C_V(p) for N_L / N_R triangles in children of areas sa_left / sa_right (the parent's is sa).
+    double split_cost(double sa, double sa_left, double sa_right, std::uint32_t n_left, std::uint32_t n_right) const {
+        const double lambda = (n_left == 0 || n_right == 0) ? empty_bonus : 1.0;
+        return lambda * (traversal + intersection * (sa_left / sa * n_left + sa_right / sa * n_right));
+    }
+    double leaf_cost(std::size_t n) const { return intersection * double(n); }
+};
+
+inline double surface_area(const BBox3f& b) {
+    const double dx = double(b.upper.x) - b.lower.x, dy = double(b.upper.y) - b.lower.y,
+                 dz = double(b.upper.z) - b.lower.z;
+    return 2.0 * (dx * dy + dy * dz + dz * dx);
+}
+
+// ---------------------------------------------------------------------------------------------
+KDCAST_STEP_BEGIN(gather)
+// Step 1. One planar event where the clipped bounds have no extent along `axis`, else a start
+// and an end event. The bounds were clipped to this node's voxel when the reference was made.
+void gather_events(const std::vector<Ref>& refs, int axis, std::vector<EventKey>& events) {
+    events.clear();
+    events.reserve(2 * refs.size());
+    for (std::uint32_t i = 0; i < refs.size(); ++i) {
+        const float lo = refs[i].box.lower[axis], hi = refs[i].box.upper[axis];
+        if (lo == hi) {
+            events.push_back(make_key(lo, EventType::planar, i));
+        } else {
+            events.push_back(make_key(lo, EventType::start, i));
+            events.push_back(make_key(hi, EventType::end, i));
+        }
+    }
+}
+KDCAST_STEP_END(gather)
+
+// ---------------------------------------------------------------------------------------------
+KDCAST_STEP_BEGIN(sort)
+// Step 2. By position, then type (end < planar < start): the packed key orders exactly so.
+void sort_events(std::vector<EventKey>& events) { std::sort(events.begin(), events.end()); }
+KDCAST_STEP_END(sort)
+
+// ---------------------------------------------------------------------------------------------
+KDCAST_STEP_BEGIN(group)
+// Step 3. Counts the events at the plane position of events[i]: p- ends, p| planars, p+ starts.
+// Returns the index of the first event of the next position.
+std::size_t group_events(const std::vector<EventKey>& events, std::size_t i, EventGroup& group) {
+    const std::uint32_t plane_bits = std::uint32_t(events[i] >> 32);
+    group = EventGroup{key_position(events[i]), 0, 0, 0};
+    for (; i < events.size() && std::uint32_t(events[i] >> 32) == plane_bits; ++i) {
+        switch (key_type(events[i])) {
+            case EventType::end: ++group.ends; break;
+            case EventType::planar: ++group.planars; break;
+            case EventType::start: ++group.starts; break;
+        }
+    }
+    return i;
+}
+KDCAST_STEP_END(group)
+
+// ---------------------------------------------------------------------------------------------
+KDCAST_STEP_BEGIN(sweep)
+// Step 4. Sweeps one axis keeping N_L, N_P, N_R incrementally and evaluates every candidate plane
+// strictly inside the voxel twice: planar triangles on the left, then on the right. Keeps the
+// cheapest in `best` (ties: the earlier candidate, so the result never depends on timing).
+void sweep_axis(const std::vector<EventKey>& events, std::size_t n_refs, int axis, const BBox3f& voxel,
+                const CostModel& cost, SplitCandidate& best, SweepTrace* trace) {
+    const double sa = surface_area(voxel);
+    if (!(sa > 0.0)) return;  // a voxel without area has no plane worth testing
+    std::uint32_t n_left = 0, n_right = std::uint32_t(n_refs);
+    EventGroup g;
+    for (std::size_t i = 0; i < events.size();) {
+        i = group_events(events, i, g);
+        if (trace) trace->groups[axis].push_back(g);
+        const std::uint32_t n_planar = g.planars;
+        n_right -= g.planars + g.ends;
+        if (g.position > voxel.lower[axis] && g.position < voxel.upper[axis]) {
+            BBox3f left = voxel, right = voxel;
+            left.upper[axis] = g.position;
+            right.lower[axis] = g.position;
+            const double sa_l = surface_area(left), sa_r = surface_area(right);
+            const double c_left = cost.split_cost(sa, sa_l, sa_r, n_left + n_planar, n_right);
+            const double c_right = cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
+            if (trace) trace->candidates.push_back({axis, g.position, n_left, n_planar, n_right, c_left, c_right});
+            const bool planar_left = c_left <= c_right;
+            const double c = planar_left ? c_left : c_right;
+            if (!best.valid() || c < best.cost) {
+                best.axis = axis;
+                best.position = g.position;
+                best.side = planar_left ? PlanarSide::left : PlanarSide::right;
+                best.cost = c;
+                best.n_left = n_left;
+                best.n_planar = n_planar;
+                best.n_right = n_right;
+            }
+        }
+        n_left += g.starts + g.planars;
+    }
+}
+KDCAST_STEP_END(sweep)
+
+// ---------------------------------------------------------------------------------------------
+KDCAST_STEP_BEGIN(terminate)
+// Step 5. Split only when the best plane is cheaper than intersecting every triangle here
+// (C_V(best) < K_I * N), and never below the depth limit, so degenerate input always ends.
+bool should_terminate(const SplitCandidate& best, double leaf_cost, int depth, int max_depth) {
+    return depth >= max_depth || !best.valid() || !(best.cost < leaf_cost);
+}
+KDCAST_STEP_END(terminate)
+
+// ---------------------------------------------------------------------------------------------
+KDCAST_STEP_BEGIN(split_plane)
+// Step 6. The minimum-cost (axis, position, planar side) over the three axes. Ties go to the
+// lower axis, so the choice is the same whether the axes were swept in parallel or not.
+SplitCandidate choose_split_plane(const SplitCandidate per_axis[3]) {
+    SplitCandidate best;
+    for (int axis = 0; axis < 3; ++axis)
+        if (per_axis[axis].valid() && (!best.valid() || per_axis[axis].cost < best.cost)) best = per_axis[axis];
+    return best;
+}
+KDCAST_STEP_END(split_plane)
+
+// ---------------------------------------------------------------------------------------------
+KDCAST_STEP_BEGIN(clip)
+// Rounds a double box outward to float so it still contains the exact clipped polygon.
+BBox3f round_outward(const BBox3d& b) {
+    BBox3f r;
+    for (int k = 0; k < 3; ++k) {
+        float lo = float(b.lower[k]), hi = float(b.upper[k]);
+        if (double(lo) > b.lower[k]) lo = std::nextafter(lo, -INFINITY);
+        if (double(hi) < b.upper[k]) hi = std::nextafter(hi, INFINITY);
+        r.lower[k] = lo;
+        r.upper[k] = hi;
+    }
+    return r;
+}
+
+// The bounds of the part of `tri` inside `voxel` (perfect splits), or with clipping off the
+// cheaper box-against-voxel intersection. Empty when nothing of the triangle is inside.
+BBox3f clip_reference(const TriangleVertices& tri, const BBox3f& ref_box, const BBox3f& voxel, bool clip) {
+    const BBox3f region = ref_box.intersection(voxel);
+    if (region.empty() || !clip) return region;
+    const BBox3d exact = clip_triangle_to_box(tri, BBox3d(Vec3d(region.lower), Vec3d(region.upper)));
+    if (exact.empty()) return BBox3f();
+    return round_outward(exact).intersection(region);
+}
+KDCAST_STEP_END(clip)
+
+// ---------------------------------------------------------------------------------------------
+KDCAST_STEP_BEGIN(classify)
+// Step 7. Left, right or both: a triangle ending at the plane goes left, one starting at it goes
+// right, one lying in it follows the chosen planar side, and a straddling one is clipped to each
+// child and kept only where some of it remains.
+void classify_and_clip(const Mesh& mesh, const std::vector<Ref>& refs, const SplitCandidate& split,
+                       const BBox3f& left_voxel, const BBox3f& right_voxel, bool clip, std::vector<Ref>& left,
+                       std::vector<Ref>& right) {
+    const int k = split.axis;
+    const float p = split.position;
+    left.reserve(split.n_left + split.n_planar);
+    right.reserve(split.n_right + split.n_planar);
+    for (const Ref& r : refs) {
+        const float lo = r.box.lower[k], hi = r.box.upper[k];
+        if (lo == p && hi == p) {
+            (split.side == PlanarSide::left ? left : right).push_back(r);
+        } else if (hi <= p) {
+            left.push_back(r);
+        } else if (lo >= p) {
+            right.push_back(r);
+        } else {
+            const TriangleVertices& tri = mesh.corners(r.triangle);
+            const BBox3f lb = clip_reference(tri, r.box, left_voxel, clip);
+            const BBox3f rb = clip_reference(tri, r.box, right_voxel, clip);
+            if (!lb.empty()) left.push_back({r.triangle, lb});
+            if (!rb.empty()) right.push_back({r.triangle, rb});
+        }
+    }
+}
+KDCAST_STEP_END(classify)
+
+// ---------------------------------------------------------------------------------------------
+
+// Nodes and leaf references of one (sub)tree, indices relative to its own arrays.
+struct TreeOutput {
+    std::vector<KdNode> nodes;
+    std::vector<std::uint32_t> refs;
+
+    void append(const TreeOutput& sub) {
+        const std::uint32_t node_offset = std::uint32_t(nodes.size()), ref_offset = std::uint32_t(refs.size());
+        for (KdNode n : sub.nodes) {
+            n.relocate(node_offset, ref_offset);
+            nodes.push_back(n);
+        }
+        refs.insert(refs.end(), sub.refs.begin(), sub.refs.end());
+    }
+};
+
+// Recursion state shared by every node of one build.
+class BuildJob {
+public:
+    BuildJob(const Mesh& mesh, const SweepConfig& config, int max_depth)
+        : mesh_(mesh), config_(config), max_depth_(max_depth),
+          cost_{config.traversal_cost, config.intersection_cost, config.empty_bonus},
+          spare_threads_(resolve_threads(config.threads) - 1) {}
+
+    void build_node(std::vector<Ref>& refs, const BBox3f& voxel, int depth, TreeOutput& out) {
+        const SplitCandidate best = find_best_split(refs, voxel);
+        if (should_terminate(best, cost_.leaf_cost(refs.size()), depth, max_depth_)) {
+            make_leaf(refs, out);
+            return;
+        }
+        BBox3f left_voxel = voxel, right_voxel = voxel;
+        left_voxel.upper[best.axis] = best.position;
+        right_voxel.lower[best.axis] = best.position;
+        std::vector<Ref> left, right;
+        classify_and_clip(mesh_, refs, best, left_voxel, right_voxel, config_.clip, left, right);
+        std::vector<Ref>().swap(refs);  // the parent's list is no longer needed: free it now
+
+        const std::size_t self = out.nodes.size();
+        if (self >= KdNode::max_index) throw std::length_error("kd-tree: more than 2^30 nodes");
+        out.nodes.push_back(KdNode());
+        // Big subtrees go to another thread while one is free; the result is spliced in after
+        // the below child, so the node order (and the tree) is the same as a sequential build.
+        if (right.size() >= parallel_grain && take_thread()) {
+            TreeOutput above;
+            std::exception_ptr error;
+            std::thread worker([&] {
+                try {
+                    build_node(right, right_voxel, depth + 1, above);
+                } catch (...) {
+                    error = std::current_exception();
+                }
+            });
+            try {
+                build_node(left, left_voxel, depth + 1, out);
+            } catch (...) {
+                worker.join();
+                throw;
+            }
+            worker.join();
+            give_thread();
+            if (error) std::rethrow_exception(error);
+            out.nodes[self] = KdNode::interior(best.axis, best.position, std::uint32_t(out.nodes.size()));
+            out.append(above);
+        } else {
+            build_node(left, left_voxel, depth + 1, out);
+            out.nodes[self] = KdNode::interior(best.axis, best.position, std::uint32_t(out.nodes.size()));
+            build_node(right, right_voxel, depth + 1, out);
+        }
+    }
+
+    // Gather, sort and sweep each axis; big nodes sweep their three axes on spare threads.
+    SplitCandidate find_best_split(const std::vector<Ref>& refs, const BBox3f& voxel, SweepTrace* trace = nullptr) {
+        SplitCandidate per_axis[3];
+        auto run_axis = [&](int axis, std::vector<EventKey>& events) {
+            gather_events(refs, axis, events);
+            sort_events(events);
+            sweep_axis(events, refs.size(), axis, voxel, cost_, per_axis[axis], trace);
+            if (trace) {
+                for (EventKey k : events)
+                    trace->events[axis].push_back({key_position(k), refs[key_ref(k)].triangle, key_type(k)});
+            }
+        };
+        int helpers = 0;
+        if (!trace && refs.size() >= parallel_grain) helpers = take_threads(2);
+        if (helpers > 0) {
+            std::vector<EventKey> ev[3];
+            parallel_for(3, 1, helpers + 1, [&](std::size_t b, std::size_t e) {
+                for (std::size_t a = b; a < e; ++a) run_axis(int(a), ev[a]);
+            });
+            give_threads(helpers);
+        } else {
+            std::vector<EventKey> events;
+            for (int axis = 0; axis < 3; ++axis) run_axis(axis, events);
+        }
+        return choose_split_plane(per_axis);
+    }
+
+    const CostModel& cost() const { return cost_; }
+
+private:
+    static constexpr std::size_t parallel_grain = 4096;
+
+    void make_leaf(const std::vector<Ref>& refs, TreeOutput& out) {
+        if (out.nodes.size() >= KdNode::max_index) throw std::length_error("kd-tree: more than 2^30 nodes");
+        const std::uint32_t first = std::uint32_t(out.refs.size());
+        for (const Ref& r : refs) out.refs.push_back(r.triangle);
+        out.nodes.push_back(KdNode::leaf(first, std::uint32_t(refs.size())));
+    }
+
+    bool take_thread() { return take_threads(1) == 1; }
+    void give_thread() { give_threads(1); }
+    int take_threads(int wanted) {
+        int avail = spare_threads_.load();
+        while (avail > 0) {
+            const int n = std::min(avail, wanted);
+            if (spare_threads_.compare_exchange_weak(avail, avail - n)) return n;
+        }
+        return 0;
+    }
+    void give_threads(int n) { spare_threads_.fetch_add(n); }
+
+    const Mesh& mesh_;
+    const SweepConfig& config_;
+    const int max_depth_;
+    const CostModel cost_;
+    std::atomic<int> spare_threads_;
+};
+
+// Root references: every triangle with area, bounded by its own box.
+std::vector<Ref> root_references(const Mesh& mesh) {
+    std::vector<Ref> refs;
+    refs.reserve(mesh.size());
+    for (std::uint32_t i = 0; i < mesh.size(); ++i)
+        if (!mesh.degenerate(i)) refs.push_back({i, mesh.triangle_bounds(i)});
+    return refs;
+}
+
+BBox3f root_voxel(const std::vector<Ref>& refs) {
+    BBox3f b;
+    for (const Ref& r : refs) b.extend(r.box);
+    return b;
+}
+
+void compute_stats(KdTree& tree, const CostModel& cost) {
+    KdTreeStats& s = tree.stats();
+    s.triangles = tree.mesh().size();
+    s.nodes = tree.nodes().size();
+    s.references = tree.refs().size();
+    s.leaves = s.empty_leaves = 0;
+    s.min_depth = s.max_depth = 0;
+    s.sah_cost = 0.0;
+    const double root_area = surface_area(tree.bounds());
+    bool first_leaf = true;
+    tree.for_each_node([&](std::uint32_t index, const BBox3f& box, int depth) {
+        const KdNode& n = tree.nodes()[index];
+        const double p = root_area > 0.0 ? surface_area(box) / root_area : 1.0;
+        if (n.is_leaf()) {
+            ++s.leaves;
+            if (n.ref_count() == 0) ++s.empty_leaves;
+            s.min_depth = first_leaf ? depth : std::min(s.min_depth, depth);
+            s.max_depth = first_leaf ? depth : std::max(s.max_depth, depth);
+            first_leaf = false;
+            s.sah_cost += p * cost.leaf_cost(n.ref_count());
+        } else {
+            s.sah_cost += p * cost.traversal;
+        }
+    });
+    s.memory_bytes = tree.memory_bytes();
+}
+
+void check_config(const SweepConfig& c) {
+    auto positive = [](float x) { return std::isfinite(x) && x > 0.0f; };
+    if (!positive(c.traversal_cost)) throw std::invalid_argument("traversal_cost must be a positive finite number");
+    if (!positive(c.intersection_cost)) throw std::invalid_argument("intersection_cost must be a positive finite number");
+    if (!(std::isfinite(c.empty_bonus) && c.empty_bonus > 0.0f && c.empty_bonus <= 1.0f))
+        throw std::invalid_argument("empty_bonus must be in (0, 1]");
+}
+
+}  // namespace
+
+int SweepBuilder::default_max_depth(std::size_t triangles) {
+    const double n = double(std::max<std::size_t>(triangles, 1));
+    return std::min(KdTree::max_supported_depth, int(std::lround(8.0 + 1.3 * std::log2(n))));
+}
+
+KdTree SweepBuilder::build(Mesh mesh) const {
+    check_config(config_);
+    if (mesh.size() > ref_index_mask) throw std::length_error("kd-tree: at most 2^30 - 1 triangles are supported");
+    const auto start = std::chrono::steady_clock::now();
+    int max_depth = config_.max_depth < 0 ? default_max_depth(mesh.size()) : config_.max_depth;
+    max_depth = std::min(max_depth, KdTree::max_supported_depth);
+
+    std::vector<Ref> refs = root_references(mesh);
+    const BBox3f bounds = refs.empty() ? BBox3f(Vec3f(0, 0, 0), Vec3f(0, 0, 0)) : root_voxel(refs);
+    BuildJob job(mesh, config_, max_depth);
+    TreeOutput out;
+    job.build_node(refs, bounds, 0, out);
+    out.nodes.shrink_to_fit();
+    out.refs.shrink_to_fit();
+
+    const CostModel cost = job.cost();
+    KdTree tree(std::move(mesh), bounds, std::move(out.nodes), std::move(out.refs));
+    compute_stats(tree, cost);
+    tree.stats().build_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return tree;
+}
+
+SweepTrace SweepBuilder::trace(const Mesh& mesh, const BBox3f& voxel) const {
+    check_config(config_);
+    SweepTrace trace;
+    std::vector<Ref> refs;
+    for (std::uint32_t i = 0; i < mesh.size(); ++i) {
+        if (mesh.degenerate(i)) continue;
+        const BBox3f b = clip_reference(mesh.corners(i), mesh.triangle_bounds(i), voxel, config_.clip);
+        if (!b.empty()) refs.push_back({i, b});
+    }
+    BuildJob job(mesh, config_, KdTree::max_supported_depth);
+    trace.best = job.find_best_split(refs, voxel, &trace);
+    trace.leaf_cost = job.cost().leaf_cost(refs.size());
+    trace.split = !should_terminate(trace.best, trace.leaf_cost, 0, KdTree::max_supported_depth);
+    return trace;
+}
+
+std::vector<std::tuple<std::string, std::string, int, int>> sweep_step_locations() {
+    const std::string file = KDCAST_SOURCE_PATH;
+    return {
+        {"gather", file, step_gather_first, step_gather_last},
+        {"sort", file, step_sort_first, step_sort_last},
+        {"group", file, step_group_first, step_group_last},
+        {"sweep", file, step_sweep_first, step_sweep_last},
+        {"terminate", file, step_terminate_first, step_terminate_last},
+        {"split_plane", file, step_split_plane_first, step_split_plane_last},
+        {"classify", file, step_classify_first, step_classify_last},
+        {"clip", file, step_clip_first, step_clip_last},
+    };
+}
+
+}  // namespace kdcast
