@@ -44,24 +44,47 @@ inline void require_rows3(const py::array& a, const char* name, const char* lett
         throw py::value_error(std::string(name) + " must have shape (" + letter + ", 3), got " + shape_string(a));
 }
 
-// (N, 3) real array -> float64 rows, checked finite and inside float32's range.
+[[noreturn]] inline void bad_coordinate(const char* name, py::ssize_t row, double x) {
+    const std::string where = std::string(name) + "[" + std::to_string(row) + "]";
+    if (std::isnan(x)) throw py::value_error(where + " has a NaN coordinate");
+    if (std::isinf(x)) throw py::value_error(where + " has an infinite coordinate");
+    throw py::value_error(where + " is outside the float32 range");
+}
+
+// (N, 3) rows of T, checked finite and inside float32's range with one compare per value.
+template <class T>
+std::vector<Vec3f> checked_rows3(const py::array& a, const char* name) {
+    auto d = py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(a);
+    const T* p = d.data();
+    const double limit = double(std::numeric_limits<float>::max());
+    std::vector<Vec3f> out(std::size_t(d.shape(0)));
+    for (py::ssize_t i = 0; i < d.shape(0); ++i) {
+        const double x = double(p[3 * i]), y = double(p[3 * i + 1]), z = double(p[3 * i + 2]);
+        // NaN fails every comparison, so this single test also catches it.
+        if (!(std::abs(x) <= limit && std::abs(y) <= limit && std::abs(z) <= limit))
+            bad_coordinate(name, i, !(std::abs(x) <= limit) ? x : (!(std::abs(y) <= limit) ? y : z));
+        out[std::size_t(i)] = Vec3f(float(x), float(y), float(z));
+    }
+    return out;
+}
+
+// (N, 3) real array-like -> float32 points; NaN, Inf and values beyond float32 are errors.
+inline std::vector<Vec3f> finite_points(const py::handle& obj, const char* name, const char* letter) {
+    py::array a = as_array(obj, name);
+    require_kind(a, name, "fiu", "floating-point");
+    require_rows3(a, name, letter);
+    if (a.dtype().is(py::dtype::of<float>())) return checked_rows3<float>(a, name);
+    return checked_rows3<double>(a, name);
+}
+
+// The same checks, keeping float64 rows for callers that post-process them (materials, colours).
 inline py::array_t<double, py::array::c_style> finite_rows3(const py::handle& obj, const char* name,
                                                              const char* letter) {
     py::array a = as_array(obj, name);
     require_kind(a, name, "fiu", "floating-point");
     require_rows3(a, name, letter);
     auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
-    const double* p = d.data();
-    const double limit = double(std::numeric_limits<float>::max());
-    for (py::ssize_t i = 0; i < d.shape(0); ++i) {
-        for (int k = 0; k < 3; ++k) {
-            const double x = p[3 * i + k];
-            if (std::isnan(x)) throw py::value_error(std::string(name) + "[" + std::to_string(i) + "] has a NaN coordinate");
-            if (!std::isfinite(x)) throw py::value_error(std::string(name) + "[" + std::to_string(i) + "] has an infinite coordinate");
-            if (std::abs(x) > limit)
-                throw py::value_error(std::string(name) + "[" + std::to_string(i) + "] is outside the float32 range");
-        }
-    }
+    checked_rows3<double>(d, name);
     return d;
 }
 
@@ -74,7 +97,7 @@ inline std::vector<Vec3f> to_vec3f(const py::array_t<double, py::array::c_style>
 
 // vertices (V, 3) real, triangles (F, 3) integer with every index in [0, V).
 inline Mesh mesh_from_arrays(const py::handle& vertices, const py::handle& triangles) {
-    std::vector<Vec3f> verts = to_vec3f(finite_rows3(vertices, "vertices", "V"));
+    std::vector<Vec3f> verts = finite_points(vertices, "vertices", "V");
     py::array t = as_array(triangles, "triangles");
     require_kind(t, "triangles", "iu", "integer");
     require_rows3(t, "triangles", "F");
@@ -117,28 +140,55 @@ inline std::vector<float> ray_bounds(const py::handle& obj, std::size_t count, c
 }
 
 // origins and directions (R, 3), finite, no zero-length direction; t_min/t_max scalar or (R,).
+// One pass straight from the numpy buffers into rays: ray batches are large and this runs per query.
+template <class T>
+void fill_rays(const py::array& origins, const py::array& directions, std::vector<Ray>& rays) {
+    auto o = py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(origins);
+    auto d = py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(directions);
+    const T* po = o.data();
+    const T* pd = d.data();
+    const double limit = double(std::numeric_limits<float>::max());
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+        double v[6];
+        bool ok = true;
+        for (int k = 0; k < 3; ++k) {
+            v[k] = double(po[3 * i + k]);
+            v[3 + k] = double(pd[3 * i + k]);
+        }
+        for (double x : v) ok &= std::abs(x) <= limit;  // NaN fails too
+        if (!ok) {
+            for (int k = 0; k < 6; ++k)
+                if (!(std::abs(v[k]) <= limit)) bad_coordinate(k < 3 ? "origins" : "directions", py::ssize_t(i), v[k]);
+        }
+        Ray& r = rays[i];
+        r.origin = Vec3f(float(v[0]), float(v[1]), float(v[2]));
+        r.direction = Vec3f(float(v[3]), float(v[4]), float(v[5]));
+        if (r.direction.x == 0.0f && r.direction.y == 0.0f && r.direction.z == 0.0f)
+            throw py::value_error("directions[" + std::to_string(i) + "] has zero length");
+    }
+}
+
 inline std::vector<Ray> rays_from_arrays(const py::handle& origins, const py::handle& directions,
                                          const py::handle& t_min, const py::handle& t_max) {
-    auto o = finite_rows3(origins, "origins", "R");
-    auto d = finite_rows3(directions, "directions", "R");
+    py::array o = as_array(origins, "origins"), d = as_array(directions, "directions");
+    require_kind(o, "origins", "fiu", "floating-point");
+    require_kind(d, "directions", "fiu", "floating-point");
+    require_rows3(o, "origins", "R");
+    require_rows3(d, "directions", "R");
     if (o.shape(0) != d.shape(0))
         throw py::value_error("origins and directions must have the same number of rows, got " +
                               std::to_string(o.shape(0)) + " and " + std::to_string(d.shape(0)));
     const std::size_t n = std::size_t(o.shape(0));
-    std::vector<float> lo = ray_bounds(t_min, n, "t_min", 0.0f);
-    std::vector<float> hi = ray_bounds(t_max, n, "t_max", std::numeric_limits<float>::infinity());
     std::vector<Ray> rays(n);
-    const double* po = o.data();
-    const double* pd = d.data();
+    const bool both_f32 = o.dtype().is(py::dtype::of<float>()) && d.dtype().is(py::dtype::of<float>());
+    if (both_f32) fill_rays<float>(o, d, rays);
+    else fill_rays<double>(o, d, rays);
+    const std::vector<float> lo = ray_bounds(t_min, n, "t_min", 0.0f);
+    const std::vector<float> hi = ray_bounds(t_max, n, "t_max", std::numeric_limits<float>::infinity());
     for (std::size_t i = 0; i < n; ++i) {
-        Ray& r = rays[i];
-        r.origin = Vec3f(float(po[3 * i]), float(po[3 * i + 1]), float(po[3 * i + 2]));
-        r.direction = Vec3f(float(pd[3 * i]), float(pd[3 * i + 1]), float(pd[3 * i + 2]));
-        if (r.direction.x == 0.0f && r.direction.y == 0.0f && r.direction.z == 0.0f)
-            throw py::value_error("directions[" + std::to_string(i) + "] has zero length");
         if (std::isinf(lo[i]) && lo[i] > 0) throw py::value_error("t_min[" + std::to_string(i) + "] is +inf");
-        r.tmin = lo[i];
-        r.tmax = hi[i];
+        rays[i].tmin = lo[i];
+        rays[i].tmax = hi[i];
     }
     return rays;
 }

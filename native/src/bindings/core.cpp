@@ -140,9 +140,12 @@ const char* event_type_name(EventType t) {
 }
 
 BBox3f voxel_arg(const py::handle& lower, const py::handle& upper) {
-    auto lo = finite_rows3(py::array::ensure(lower).reshape({1, 3}), "voxel_lower", "1");
-    auto hi = finite_rows3(py::array::ensure(upper).reshape({1, 3}), "voxel_upper", "1");
-    const BBox3f box(to_vec3f(lo)[0], to_vec3f(hi)[0]);
+    const auto row = [](const py::handle& v, const char* name) {
+        py::array a = as_array(v, name);
+        if (a.size() != 3) throw py::value_error(std::string(name) + " must have 3 coordinates, got shape " + shape_string(a));
+        return finite_points(a.reshape({1, 3}), name, "1")[0];
+    };
+    const BBox3f box(row(lower, "voxel_lower"), row(upper, "voxel_upper"));
     if (box.empty()) throw py::value_error("voxel_lower must not exceed voxel_upper on any axis");
     return box;
 }

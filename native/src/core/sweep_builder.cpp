@@ -99,7 +99,34 @@ KDCAST_STEP_END(gather)
 // ---------------------------------------------------------------------------------------------
 KDCAST_STEP_BEGIN(sort)
 // Step 2. By position, then type (end < planar < start): the packed key orders exactly so.
-void sort_events(std::vector<EventKey>& events) { std::sort(events.begin(), events.end()); }
+// Large lists use a stable LSD radix sort on the position and type bits only: gather emits each
+// reference's events in reference order, so stability yields the same order as sorting the whole
+// key, at a fraction of the cost of a comparison sort.
+void sort_events(std::vector<EventKey>& events, std::vector<EventKey>& scratch) {
+    constexpr std::size_t radix_threshold = 2048;
+    if (events.size() < radix_threshold) {
+        std::sort(events.begin(), events.end());
+        return;
+    }
+    // Bits 30..63 carry position and type: three passes of 11, 11 and 12 bits.
+    constexpr int shifts[3] = {30, 41, 52};
+    constexpr int widths[3] = {11, 11, 12};
+    scratch.resize(events.size());
+    std::vector<std::size_t> count(std::size_t(1) << 12);
+    EventKey* src = events.data();
+    EventKey* dst = scratch.data();
+    for (int pass = 0; pass < 3; ++pass) {
+        const int shift = shifts[pass];
+        const EventKey mask = (EventKey(1) << widths[pass]) - 1;
+        std::fill(count.begin(), count.end(), 0);
+        for (std::size_t i = 0; i < events.size(); ++i) ++count[(src[i] >> shift) & mask];
+        std::size_t sum = 0;
+        for (std::size_t& c : count) { const std::size_t n = c; c = sum; sum += n; }
+        for (std::size_t i = 0; i < events.size(); ++i) dst[count[(src[i] >> shift) & mask]++] = src[i];
+        std::swap(src, dst);
+    }
+    if (src != events.data()) std::copy(src, src + events.size(), events.data());
+}
 KDCAST_STEP_END(sort)
 
 // ---------------------------------------------------------------------------------------------
@@ -129,6 +156,10 @@ void sweep_axis(const std::vector<EventKey>& events, std::size_t n_refs, int axi
                 const CostModel& cost, SplitCandidate& best, SweepTrace* trace) {
     const double sa = surface_area(voxel);
     if (!(sa > 0.0)) return;  // a voxel without area has no plane worth testing
+    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+    const double e1 = double(voxel.upper[a1]) - voxel.lower[a1], e2 = double(voxel.upper[a2]) - voxel.lower[a2];
+    const double cross_area = e1 * e2, perimeter = e1 + e2;
+    const double lo = voxel.lower[axis], hi = voxel.upper[axis];
     std::uint32_t n_left = 0, n_right = std::uint32_t(n_refs);
     EventGroup g;
     for (std::size_t i = 0; i < events.size();) {
@@ -137,10 +168,9 @@ void sweep_axis(const std::vector<EventKey>& events, std::size_t n_refs, int axi
         const std::uint32_t n_planar = g.planars;
         n_right -= g.planars + g.ends;
         if (g.position > voxel.lower[axis] && g.position < voxel.upper[axis]) {
-            BBox3f left = voxel, right = voxel;
-            left.upper[axis] = g.position;
-            right.lower[axis] = g.position;
-            const double sa_l = surface_area(left), sa_r = surface_area(right);
+            // Both children share the cross-section perpendicular to `axis`.
+            const double wl = double(g.position) - lo, wr = hi - double(g.position);
+            const double sa_l = 2.0 * (cross_area + wl * perimeter), sa_r = 2.0 * (cross_area + wr * perimeter);
             const double c_left = cost.split_cost(sa, sa_l, sa_r, n_left + n_planar, n_right);
             const double c_right = cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
             if (trace) trace->candidates.push_back({axis, g.position, n_left, n_planar, n_right, c_left, c_right});
@@ -256,6 +286,12 @@ struct TreeOutput {
     }
 };
 
+// Event buffers one thread reuses from node to node (one set per axis, for parallel sweeps).
+struct Scratch {
+    std::vector<EventKey> events[3];
+    std::vector<EventKey> sort_buffer[3];
+};
+
 // Recursion state shared by every node of one build.
 class BuildJob {
 public:
@@ -264,8 +300,8 @@ public:
           cost_{config.traversal_cost, config.intersection_cost, config.empty_bonus},
           spare_threads_(resolve_threads(config.threads) - 1) {}
 
-    void build_node(std::vector<Ref>& refs, const BBox3f& voxel, int depth, TreeOutput& out) {
-        const SplitCandidate best = find_best_split(refs, voxel);
+    void build_node(std::vector<Ref>& refs, const BBox3f& voxel, int depth, TreeOutput& out, Scratch& scratch) {
+        const SplitCandidate best = find_best_split(refs, voxel, scratch);
         if (should_terminate(best, cost_.leaf_cost(refs.size()), depth, max_depth_)) {
             make_leaf(refs, out);
             return;
@@ -287,13 +323,14 @@ public:
             std::exception_ptr error;
             std::thread worker([&] {
                 try {
-                    build_node(right, right_voxel, depth + 1, above);
+                    Scratch worker_scratch;
+                    build_node(right, right_voxel, depth + 1, above, worker_scratch);
                 } catch (...) {
                     error = std::current_exception();
                 }
             });
             try {
-                build_node(left, left_voxel, depth + 1, out);
+                build_node(left, left_voxel, depth + 1, out, scratch);
             } catch (...) {
                 worker.join();
                 throw;
@@ -304,18 +341,20 @@ public:
             out.nodes[self] = KdNode::interior(best.axis, best.position, std::uint32_t(out.nodes.size()));
             out.append(above);
         } else {
-            build_node(left, left_voxel, depth + 1, out);
+            build_node(left, left_voxel, depth + 1, out, scratch);
             out.nodes[self] = KdNode::interior(best.axis, best.position, std::uint32_t(out.nodes.size()));
-            build_node(right, right_voxel, depth + 1, out);
+            build_node(right, right_voxel, depth + 1, out, scratch);
         }
     }
 
     // Gather, sort and sweep each axis; big nodes sweep their three axes on spare threads.
-    SplitCandidate find_best_split(const std::vector<Ref>& refs, const BBox3f& voxel, SweepTrace* trace = nullptr) {
+    SplitCandidate find_best_split(const std::vector<Ref>& refs, const BBox3f& voxel, Scratch& scratch,
+                                   SweepTrace* trace = nullptr) {
         SplitCandidate per_axis[3];
-        auto run_axis = [&](int axis, std::vector<EventKey>& events) {
+        auto run_axis = [&](int axis) {
+            std::vector<EventKey>& events = scratch.events[axis];
             gather_events(refs, axis, events);
-            sort_events(events);
+            sort_events(events, scratch.sort_buffer[axis]);
             sweep_axis(events, refs.size(), axis, voxel, cost_, per_axis[axis], trace);
             if (trace) {
                 for (EventKey k : events)
@@ -325,14 +364,12 @@ public:
         int helpers = 0;
         if (!trace && refs.size() >= parallel_grain) helpers = take_threads(2);
         if (helpers > 0) {
-            std::vector<EventKey> ev[3];
             parallel_for(3, 1, helpers + 1, [&](std::size_t b, std::size_t e) {
-                for (std::size_t a = b; a < e; ++a) run_axis(int(a), ev[a]);
+                for (std::size_t a = b; a < e; ++a) run_axis(int(a));
             });
             give_threads(helpers);
         } else {
-            std::vector<EventKey> events;
-            for (int axis = 0; axis < 3; ++axis) run_axis(axis, events);
+            for (int axis = 0; axis < 3; ++axis) run_axis(axis);
         }
         return choose_split_plane(per_axis);
     }
@@ -436,7 +473,8 @@ KdTree SweepBuilder::build(Mesh mesh) const {
     const BBox3f bounds = refs.empty() ? BBox3f(Vec3f(0, 0, 0), Vec3f(0, 0, 0)) : root_voxel(refs);
     BuildJob job(mesh, config_, max_depth);
     TreeOutput out;
-    job.build_node(refs, bounds, 0, out);
+    Scratch scratch;
+    job.build_node(refs, bounds, 0, out, scratch);
     out.nodes.shrink_to_fit();
     out.refs.shrink_to_fit();
 
@@ -457,7 +495,8 @@ SweepTrace SweepBuilder::trace(const Mesh& mesh, const BBox3f& voxel) const {
         if (!b.empty()) refs.push_back({i, b});
     }
     BuildJob job(mesh, config_, KdTree::max_supported_depth);
-    trace.best = job.find_best_split(refs, voxel, &trace);
+    Scratch scratch;
+    trace.best = job.find_best_split(refs, voxel, scratch, &trace);
     trace.leaf_cost = job.cost().leaf_cost(refs.size());
     trace.split = !should_terminate(trace.best, trace.leaf_cost, 0, KdTree::max_supported_depth);
     return trace;

@@ -1,0 +1,68 @@
+// The ray-cast preview: one primary ray per pixel through the accelerator, the course's lighting,
+// optional shadow rays, rendered in square tiles on worker threads. The same code runs with the
+// kd-tree and with the brute-force list, so their images can be compared pixel for pixel.
+#pragma once
+#include <cstdint>
+#include <functional>
+
+#include "kdcast/brute_force.hpp"
+#include "kdcast/camera.hpp"
+#include "kdcast/kdtree.hpp"
+#include "kdcast/scene.hpp"
+#include "kdcast/shading.hpp"
+
+namespace kdcast {
+
+enum class ShadingModel : std::uint8_t { simple, brdf };
+
+// Pixels x0 <= x < x1, y0 <= y < y1, with y counted from the bottom row.
+struct PixelRegion {
+    int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+    long long pixels() const { return (long long)(x1 - x0) * (long long)(y1 - y0); }
+};
+
+struct RenderSettings {
+    ShadingModel shading = ShadingModel::simple;
+    bool shadows = false;
+    // Interpolate the scene's vertex normals; needs Scene::has_vertex_normals().
+    bool smooth_normals = false;
+    Vec3d light_position{0.0, 0.0, 0.0};
+    Lighting lighting;
+    // Empty (x1 <= x0) means the whole image.
+    PixelRegion region;
+    // Worker threads (<= 0: all cores). 1 renders on exactly one thread.
+    int threads = 0;
+    // Square tiles keep neighbouring rays on the same tree nodes and balance uneven work.
+    int tile_size = 16;
+    // Misses and pixels outside the region.
+    float background = 0.25f;
+};
+
+// Writes into caller-owned memory: height rows of width RGB float triples, row 0 at the bottom
+// (Blender's image.pixels order without alpha).
+struct ImageView {
+    float* pixels;
+    int width, height;
+};
+
+// Called on the calling thread about every 40 ms (and once at the end) with the fraction of
+// region pixels done; returning false cancels. Exceptions it throws stop the render and propagate.
+using ProgressPoll = std::function<bool(double fraction)>;
+
+// Offset of a shadow ray's origin from its hit point: at least the course's 1e-3, and a few
+// hundred float ulps of the hit point's magnitude so scenes far from the origin have no acne.
+constexpr double shadow_offset_absolute = 1e-3;
+constexpr double shadow_offset_relative = 1e-5;
+
+// Throws std::invalid_argument when the accelerator was not built from the scene's triangles
+// (a different count, or a sampled triangle whose corners differ).
+void check_same_geometry(const Scene& scene, const Mesh& accel_mesh);
+
+// Renders the image (everything outside the region is background). Returns false when the poll
+// cancelled it; the image is then partly rendered. Throws std::invalid_argument for bad settings.
+bool render_image(const Scene& scene, const KdTree& accel, const Camera& camera, const RenderSettings& settings,
+                  ImageView image, const ProgressPoll& poll = {});
+bool render_image(const Scene& scene, const BruteForce& accel, const Camera& camera, const RenderSettings& settings,
+                  ImageView image, const ProgressPoll& poll = {});
+
+}  // namespace kdcast
