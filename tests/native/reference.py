@@ -1,0 +1,199 @@
+"""A float64 brute-force ray–triangle reference in numpy, vectorised over rays x triangles.
+
+kdcast works in float32; this reference sees the same float32 inputs widened to float64, so any
+disagreement comes from kdcast's arithmetic, not from different data. Where float32 may
+legitimately decide either way (a ray within rounding distance of an edge, a hit within rounding
+distance of t_min/t_max), the reference says "possible" instead of "sure":
+
+* margin: the signed distance between the ray's line and the nearest edge line of the triangle,
+  positive inside. It is the quantity the watertight test's edge functions measure, and unlike
+  barycentrics it does not shrink for rays that graze the triangle's plane.
+* t tolerance: float32 error of the plane distance, which grows as the ray grazes the plane.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+FLOAT32_EPS = 2.0 ** -23
+# Rounding allowances, in units of float32 epsilon of the coordinates' magnitude. Generous: they
+# only decide which pairs are "sure"; a real bug moves hits by whole triangles, not ulps.
+MARGIN_ULPS = 256.0
+T_ULPS = 256.0
+
+
+def _float32_exact(a) -> np.ndarray:
+    return np.asarray(a, dtype=np.float32).astype(np.float64)
+
+
+class PairGeometry:
+    """Everything about every (ray, triangle) pair of one chunk of rays, in float64."""
+
+    def __init__(self, corners: np.ndarray, origins: np.ndarray, directions: np.ndarray):
+        # corners (F, 3, 3); origins, directions (R, 3) -> arrays of shape (R, F).
+        a, b, c = (corners[None, :, k, :] for k in range(3))
+        o = origins[:, None, :]
+        d = directions[:, None, :]
+        ao, bo, co = a - o, b - o, c - o
+        # Edge functions: the ray direction against the plane through the origin and each edge.
+        # Their sum is d . ((b - a) x (c - a)), so all three share the determinant's sign on a hit.
+        s_ab = np.einsum("rfk,rfk->rf", np.broadcast_to(d, ao.shape), np.cross(ao, bo))
+        s_bc = np.einsum("rfk,rfk->rf", np.broadcast_to(d, ao.shape), np.cross(bo, co))
+        s_ca = np.einsum("rfk,rfk->rf", np.broadcast_to(d, ao.shape), np.cross(co, ao))
+        normal = np.cross(b - a, c - a)                         # (1, F, 3)
+        det = np.einsum("rfk,rfk->rf", np.broadcast_to(d, ao.shape), np.broadcast_to(normal, ao.shape))
+        sign = np.sign(det)
+
+        def line_distance(s, p, q):
+            # |s| / |(q - p) x d| is the distance between the ray's line and the edge's line.
+            denom = np.linalg.norm(np.cross(np.broadcast_to(q - p, ao.shape), d), axis=-1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dist = np.where(denom > 0, sign * s / np.where(denom > 0, denom, 1.0), 0.0)
+            return dist
+
+        self.margin = np.minimum(np.minimum(line_distance(s_ab, a, b), line_distance(s_bc, b, c)),
+                                 line_distance(s_ca, c, a))
+        self.margin = np.where(det != 0, self.margin, -np.inf)  # parallel or degenerate: no hit
+        with np.errstate(divide="ignore", invalid="ignore"):
+            safe_det = np.where(det != 0, det, 1.0)
+            self.t = np.where(det != 0, np.einsum("rfk,rfk->rf", np.broadcast_to(normal, ao.shape), ao) / safe_det,
+                              np.inf)
+            # Barycentric weights of b and c (kdcast's u and v): the edge function opposite each.
+            self.u = np.where(det != 0, s_ca / safe_det, 0.0)
+            self.v = np.where(det != 0, s_ab / safe_det, 0.0)
+        magnitude = np.maximum(np.max(np.abs(corners), axis=(1, 2))[None, :],
+                               np.max(np.abs(origins), axis=1)[:, None])
+        magnitude = np.maximum(magnitude, np.max(np.abs(corners[:, 1:] - corners[:, :1]), axis=(1, 2))[None, :])
+        dir_len = np.linalg.norm(directions, axis=1)[:, None]
+        normal_len = np.linalg.norm(normal, axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cosine = np.abs(det) / np.maximum(dir_len * normal_len, 1e-300)
+        self.margin_tol = MARGIN_ULPS * FLOAT32_EPS * magnitude
+        self.t_tol = T_ULPS * FLOAT32_EPS * (magnitude / (dir_len * np.maximum(cosine, 1e-12)) + np.abs(
+            np.where(np.isfinite(self.t), self.t, 0.0)))
+
+
+class Reference:
+    """Closest-hit and any-hit answers for a batch of rays, with "sure" and "possible" hits.
+
+    For each ray:
+      sure_t        closest t among pairs that float32 must report (inf when none)
+      sure_t_tol    the t tolerance of that pair
+      sure_triangle that pair's triangle (-1 when none)
+      possible_hit  whether any pair could be reported
+    """
+
+    def __init__(self, vertices, triangles, origins, directions, t_min=0.0, t_max=None, chunk_pairs=1 << 16):
+        self.vertices = _float32_exact(vertices).reshape(-1, 3)
+        self.triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        self.corners = self.vertices[self.triangles]
+        self.origins = _float32_exact(origins).reshape(-1, 3)
+        self.directions = _float32_exact(directions).reshape(-1, 3)
+        n = len(self.origins)
+        self.t_min = np.broadcast_to(_float32_exact(t_min), (n,)).copy()
+        self.t_max = np.broadcast_to(_float32_exact(np.inf if t_max is None else t_max), (n,)).copy()
+        self.sure_t = np.full(n, np.inf)
+        self.sure_t_tol = np.zeros(n)
+        self.sure_triangle = np.full(n, -1, dtype=np.int64)
+        self.sure_hit = np.zeros(n, dtype=bool)
+        self.possible_hit = np.zeros(n, dtype=bool)
+        if len(self.corners) == 0 or n == 0:
+            return
+        step = max(1, chunk_pairs // len(self.corners))
+        for start in range(0, n, step):
+            rows = slice(start, min(n, start + step))
+            g = PairGeometry(self.corners, self.origins[rows], self.directions[rows])
+            lo, hi = self.t_min[rows, None], self.t_max[rows, None]
+            sure = (g.margin > g.margin_tol) & (g.t > lo + g.t_tol) & (g.t < hi - g.t_tol)
+            possible = (g.margin >= -g.margin_tol) & (g.t >= lo - g.t_tol) & (g.t <= hi + g.t_tol)
+            t_sure = np.where(sure, g.t, np.inf)
+            best = np.argmin(t_sure, axis=1)
+            r = np.arange(len(best))
+            self.sure_t[rows] = t_sure[r, best]
+            self.sure_t_tol[rows] = np.where(sure[r, best], g.t_tol[r, best], 0.0)
+            self.sure_triangle[rows] = np.where(sure[r, best], best, -1)
+            self.sure_hit[rows] = sure.any(axis=1)
+            self.possible_hit[rows] = possible.any(axis=1)
+
+    def pair(self, rays: np.ndarray, triangles: np.ndarray) -> PairGeometry:
+        """The geometry of one given triangle per ray (for checking what kdcast reported)."""
+        rays = np.asarray(rays, dtype=np.int64)
+        tris = np.asarray(triangles, dtype=np.int64)
+        g = PairGeometry(self.corners[tris], self.origins[rays], self.directions[rays])
+        # Keep the diagonal: ray i against its own triangle i.
+        idx = np.arange(len(rays))
+        for name in ("margin", "t", "u", "v", "margin_tol", "t_tol"):
+            setattr(g, name, getattr(g, name)[idx, idx])
+        return g
+
+    def closest_hit_violations(self, t, triangle, u=None, v=None) -> list:
+        """Rays where a closest-hit answer (kdcast's t, triangle[, u, v]) contradicts the
+        reference, as human-readable strings (empty when everything agrees)."""
+        t = np.asarray(t, dtype=np.float64)
+        triangle = np.asarray(triangle, dtype=np.int64)
+        problems = []
+        hit = triangle >= 0
+        for i in np.flatnonzero(self.sure_hit & ~hit):
+            problems.append(f"ray {i}: missed, but triangle {self.sure_triangle[i]} is surely hit at t={self.sure_t[i]!r}")
+        for i in np.flatnonzero(hit & ~np.isfinite(t)):
+            problems.append(f"ray {i}: triangle {triangle[i]} reported with t={t[i]!r}")
+        rays = np.flatnonzero(hit & np.isfinite(t))
+        if len(rays):
+            g = self.pair(rays, triangle[rays])
+            bad_pair = (g.margin < -g.margin_tol) | (np.abs(g.t - t[rays]) > g.t_tol) | \
+                       (t[rays] < self.t_min[rays] - g.t_tol) | (t[rays] > self.t_max[rays] + g.t_tol)
+            too_far = t[rays] > self.sure_t[rays] + self.sure_t_tol[rays] + g.t_tol
+            for k in np.flatnonzero(bad_pair):
+                i = rays[k]
+                problems.append(f"ray {i}: reported triangle {triangle[i]} at t={t[i]!r}, but the reference has "
+                                f"t={g.t[k]!r} (tol {g.t_tol[k]:.3g}), edge margin {g.margin[k]:.3g} "
+                                f"(tol {g.margin_tol[k]:.3g}), interval [{self.t_min[i]}, {self.t_max[i]}]")
+            for k in np.flatnonzero(too_far & ~bad_pair):
+                i = rays[k]
+                problems.append(f"ray {i}: reported t={t[i]!r} (triangle {triangle[i]}) but triangle "
+                                f"{self.sure_triangle[i]} is surely hit nearer, at t={self.sure_t[i]!r}")
+            if u is not None and v is not None:
+                u_k, v_k = np.asarray(u, dtype=np.float64)[rays], np.asarray(v, dtype=np.float64)[rays]
+                # Barycentrics are checked where the hit is clearly inside (well-conditioned).
+                clear = (g.margin > g.margin_tol) & ~bad_pair
+                bary_bad = clear & ((np.abs(u_k - g.u) > 1e-3) | (np.abs(v_k - g.v) > 1e-3))
+                for k in np.flatnonzero(bary_bad):
+                    i = rays[k]
+                    problems.append(f"ray {i}: barycentrics (u, v) = ({u_k[k]}, {v_k[k]}) but the reference has "
+                                    f"({g.u[k]}, {g.v[k]}) on triangle {triangle[i]}")
+        return problems
+
+    def occluded_violations(self, occluded) -> list:
+        occluded = np.asarray(occluded, dtype=bool)
+        problems = [f"ray {i}: not occluded, but triangle {self.sure_triangle[i]} is surely hit at t={self.sure_t[i]!r}"
+                    for i in np.flatnonzero(self.sure_hit & ~occluded)]
+        problems += [f"ray {i}: occluded, but no triangle can be hit in [{self.t_min[i]}, {self.t_max[i]}]"
+                     for i in np.flatnonzero(occluded & ~self.possible_hit)]
+        return problems
+
+
+def intersect(vertices, triangles, origins, directions, t_min=0.0, t_max=None):
+    """Plain float64 closest hit (no tolerance): t (inf on miss), triangle (-1), u, v.
+    Pairs with t inside the closed [t_min, t_max] and the ray inside or on the triangle count;
+    ties in t go to the lower triangle index."""
+    ref = Reference(vertices, triangles, origins, directions, t_min, t_max)
+    n = len(ref.origins)
+    t_out = np.full(n, np.inf)
+    tri_out = np.full(n, -1, dtype=np.int64)
+    u_out = np.zeros(n)
+    v_out = np.zeros(n)
+    if len(ref.corners) == 0 or n == 0:
+        return t_out, tri_out, u_out, v_out
+    step = max(1, (1 << 16) // len(ref.corners))
+    for start in range(0, n, step):
+        rows = slice(start, min(n, start + step))
+        g = PairGeometry(ref.corners, ref.origins[rows], ref.directions[rows])
+        ok = (g.margin >= 0) & (g.t >= ref.t_min[rows, None]) & (g.t <= ref.t_max[rows, None])
+        tt = np.where(ok, g.t, np.inf)
+        best = np.argmin(tt, axis=1)
+        r = np.arange(len(best))
+        found = ok[r, best]
+        t_out[rows] = tt[r, best]
+        tri_out[rows] = np.where(found, best, -1)
+        u_out[rows] = np.where(found, g.u[r, best], 0.0)
+        v_out[rows] = np.where(found, g.v[r, best], 0.0)
+    return t_out, tri_out, u_out, v_out
