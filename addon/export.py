@@ -1,0 +1,401 @@
+"""Blender scene -> numpy arrays for kdcast: the only module that walks the depsgraph.
+
+Everything comes from the evaluated depsgraph (modifiers applied, curves and text converted,
+collection and geometry-nodes instances expanded through ``depsgraph.object_instances``), in world
+space, triangulated by Blender's ``loop_triangles`` and copied with ``foreach_get``: the Python
+loop runs once per object instance, never once per triangle.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import bpy
+import numpy as np
+
+# Object types Blender can turn into a mesh (curves, surfaces, text and metaballs via to_mesh()).
+MESH_LIKE_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
+# Custom property that marks objects kdcast created (boxes, highlights): never exported.
+OWNED_KEY = "kdcast_owned"
+
+# Blender's Principled default: specular 0.5 <-> normal-incidence reflectance F0 = 0.04.
+_F0_PER_SPECULAR = 0.08
+_MAX_SHININESS = 1.0e4
+
+
+class ExportError(ValueError):
+    """The scene cannot be exported as it is (the message says which object and why)."""
+
+
+@dataclass
+class ExportedObject:
+    """One exported object instance and the contiguous triangle range it owns."""
+    name: str                 # the original object's name (for instances: the instanced object)
+    instancer: "str | None"   # the object that created the instance, None for a plain object
+    first_triangle: int
+    triangle_count: int
+    polygon_count: int        # polygons of the evaluated mesh the triangles index into
+
+    @property
+    def is_instance(self):
+        return self.instancer is not None
+
+    @property
+    def triangle_range(self):
+        return range(self.first_triangle, self.first_triangle + self.triangle_count)
+
+
+@dataclass
+class SceneArrays:
+    """The exported scene, ready for kdcast.KdTree / kdcast.Scene."""
+    vertices: np.ndarray            # (V, 3) float32, world space
+    triangles: np.ndarray           # (F, 3) int32 into vertices
+    triangle_object: np.ndarray     # (F,) int32 into objects
+    triangle_polygon: np.ndarray    # (F,) int32 polygon index in that object's evaluated mesh
+    triangle_material: np.ndarray   # (F,) int32 into the material_* arrays
+    material_diffuse: np.ndarray    # (M, 3) float32 RGB Kd
+    material_specular: np.ndarray   # (M, 3) float32 RGB Ks
+    material_roughness: np.ndarray  # (M,) float32 shininess alpha of the BRDF
+    vertex_normals: "np.ndarray | None"  # (V, 3) float32 unit normals, only for smooth shading
+    objects: list = field(default_factory=list)
+    material_names: list = field(default_factory=list)
+    lights: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))
+    seconds: float = 0.0
+
+    @property
+    def triangle_count(self):
+        return int(self.triangles.shape[0])
+
+    def scene_kwargs(self):
+        """Keyword arguments for kdcast.Scene(...)."""
+        return dict(vertices=self.vertices, triangles=self.triangles,
+                    triangle_object=self.triangle_material, object_diffuse=self.material_diffuse,
+                    object_specular=self.material_specular,
+                    object_roughness=self.material_roughness, vertex_normals=self.vertex_normals)
+
+    def triangles_of(self, name):
+        """Indices of the triangles of the plain (non-instance) object called ``name``."""
+        ranges = [np.arange(o.first_triangle, o.first_triangle + o.triangle_count, dtype=np.int32)
+                  for o in self.objects if o.name == name and not o.is_instance]
+        return np.concatenate(ranges) if ranges else np.zeros(0, np.int32)
+
+    def same_geometry(self, other):
+        """True when ``other`` has identical vertices and triangles (a built tree stays valid)."""
+        return (other is not None and self.vertices.shape == other.vertices.shape
+                and self.triangles.shape == other.triangles.shape
+                and np.array_equal(self.triangles, other.triangles)
+                and np.array_equal(self.vertices, other.vertices))
+
+    def same_geometry_except(self, other, name):
+        """True when only the plain object ``name`` differs from ``other`` (same layout).
+
+        Collision detection excludes that object's own triangles, so a tree built over ``other``
+        still answers correctly for everything else.
+        """
+        if other is None or self.vertices.shape != other.vertices.shape \
+                or self.triangles.shape != other.triangles.shape \
+                or len(self.objects) != len(other.objects):
+            return False
+        layout = [(o.name, o.instancer, o.first_triangle, o.triangle_count) for o in self.objects]
+        if layout != [(o.name, o.instancer, o.first_triangle, o.triangle_count)
+                      for o in other.objects]:
+            return False
+        keep = np.ones(self.triangle_count, bool)
+        keep[self.triangles_of(name)] = False
+        if not np.array_equal(self.triangles[keep], other.triangles[keep]):
+            return False
+        used = np.unique(self.triangles[keep])
+        return np.array_equal(self.vertices[used], other.vertices[used])
+
+    def locate(self, triangle):
+        """(ExportedObject, polygon index) of a scene triangle."""
+        return self.objects[int(self.triangle_object[triangle])], int(self.triangle_polygon[triangle])
+
+
+# ----------------------------------------------------------------------------------------------
+# Mesh data -> local arrays
+
+@dataclass
+class _MeshArrays:
+    positions: np.ndarray        # (V, 3) float32, object space
+    triangles: np.ndarray        # (F, 3) int32
+    polygons: np.ndarray         # (F,) int32
+    material_slots: np.ndarray   # (F,) int32 material slot index
+    normals: "np.ndarray | None"
+    polygon_count: int
+
+
+def _mesh_arrays(mesh, want_normals):
+    vertex_count = len(mesh.vertices)
+    positions = np.empty(vertex_count * 3, np.float32)
+    mesh.vertices.foreach_get("co", positions)
+    if hasattr(mesh, "calc_loop_triangles"):  # a no-op cache check where Blender keeps them
+        mesh.calc_loop_triangles()
+    loop_triangles = mesh.loop_triangles
+    triangle_count = len(loop_triangles)
+    triangles = np.empty(triangle_count * 3, np.int32)
+    loop_triangles.foreach_get("vertices", triangles)
+    polygons = np.empty(triangle_count, np.int32)
+    loop_triangles.foreach_get("polygon_index", polygons)
+    polygon_count = len(mesh.polygons)
+    polygon_material = np.empty(polygon_count, np.int32)
+    mesh.polygons.foreach_get("material_index", polygon_material)
+    normals = None
+    if want_normals:
+        normals = np.empty(vertex_count * 3, np.float32)
+        if hasattr(mesh, "vertex_normals"):
+            mesh.vertex_normals.foreach_get("vector", normals)
+        else:
+            mesh.vertices.foreach_get("normal", normals)
+        normals = normals.reshape(-1, 3)
+    return _MeshArrays(positions.reshape(-1, 3), triangles.reshape(-1, 3), polygons,
+                       polygon_material[polygons], normals, polygon_count)
+
+
+# ----------------------------------------------------------------------------------------------
+# Materials
+
+def _input_value(node, *names):
+    """default_value of the first unlinked input called one of ``names``, else None."""
+    for name in names:
+        socket = node.inputs.get(name)
+        if socket is not None and not socket.is_linked:
+            return socket.default_value
+    return None
+
+
+def _surface_principled(material):
+    """The Principled BSDF feeding the material output, or any Principled node, or None."""
+    # Blender 5 always uses the node tree (and deprecates use_nodes).
+    if material.node_tree is None or (bpy.app.version < (5, 0, 0) and not material.use_nodes):
+        return None
+    tree = material.node_tree
+    output = tree.get_output_node("ALL") if hasattr(tree, "get_output_node") else None
+    if output is not None:
+        surface = output.inputs.get("Surface")
+        if surface is not None and surface.is_linked:
+            node = surface.links[0].from_node
+            if node.type == "BSDF_PRINCIPLED":
+                return node
+    return next((n for n in tree.nodes if n.type == "BSDF_PRINCIPLED"), None)
+
+
+def _shininess(roughness):
+    # Blinn-Phong exponent matching a GGX roughness r (alpha = r^2): 2 / alpha^2 - 2.
+    r = max(float(roughness), 1e-3)
+    return float(np.clip(2.0 / r ** 4 - 2.0, 1.0, _MAX_SHININESS))
+
+
+def material_parameters(material, object_color):
+    """(diffuse RGB, specular RGB, shininess) of a material; the object colour when None."""
+    if material is None:
+        return tuple(object_color[:3]), (0.04, 0.04, 0.04), _shininess(0.5)
+    node = _surface_principled(material)
+    if node is not None:
+        base = _input_value(node, "Base Color")
+        base = tuple(base[:3]) if base is not None else tuple(material.diffuse_color[:3])
+        metallic = _input_value(node, "Metallic") or 0.0
+        roughness = _input_value(node, "Roughness")
+        roughness = 0.5 if roughness is None else roughness
+        level = _input_value(node, "Specular IOR Level")  # Blender 4.0+
+        if level is not None:
+            ior = _input_value(node, "IOR") or 1.5
+            f0 = ((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level
+        else:                                              # Blender 3.x "Specular"
+            specular = _input_value(node, "Specular")
+            f0 = _F0_PER_SPECULAR * (0.5 if specular is None else specular)
+    else:
+        base = tuple(material.diffuse_color[:3])
+        metallic = material.metallic
+        roughness = material.roughness
+        f0 = _F0_PER_SPECULAR * material.specular_intensity
+    base = np.asarray(base, np.float64)
+    # Metals reflect their base colour and have no diffuse part (Principled's behaviour).
+    specular = (1.0 - metallic) * np.full(3, f0) + metallic * base
+    diffuse = (1.0 - metallic) * base
+    return tuple(diffuse), tuple(specular), _shininess(roughness)
+
+
+def _slot_materials(obj, mesh):
+    slots = [slot.material for slot in obj.material_slots]
+    if not slots and mesh is not None:
+        slots = list(mesh.materials)
+    return slots or [None]
+
+
+class _MaterialTable:
+    def __init__(self):
+        self.index = {}
+        self.names, self.diffuse, self.specular, self.shininess = [], [], [], []
+
+    def entry(self, material, obj):
+        color = tuple(obj.color[:3])
+        key = ("material", material.name_full) if material is not None else ("object", color)
+        if key not in self.index:
+            diffuse, specular, shininess = material_parameters(material, color)
+            self.index[key] = len(self.names)
+            self.names.append(material.name_full if material is not None else obj.name)
+            self.diffuse.append(diffuse)
+            self.specular.append(specular)
+            self.shininess.append(shininess)
+        return self.index[key]
+
+    def arrays(self):
+        if not self.names:
+            return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32), np.zeros(0, np.float32)
+        return (np.asarray(self.diffuse, np.float32).reshape(-1, 3),
+                np.asarray(self.specular, np.float32).reshape(-1, 3),
+                np.asarray(self.shininess, np.float32))
+
+
+# ----------------------------------------------------------------------------------------------
+# Visibility
+
+def _visible(obj, view_layer):
+    try:
+        return obj.visible_get(view_layer=view_layer)
+    except (TypeError, RuntimeError):
+        return obj.visible_get()
+
+
+def is_owned(obj):
+    """True for objects kdcast created (boxes, highlights)."""
+    return bool(obj.get(OWNED_KEY)) if obj is not None else False
+
+
+def _renders(obj, view_layer):
+    """A plain (non-instanced) object that a render of this view layer would show."""
+    return not obj.hide_render and not is_owned(obj) and _visible(obj, view_layer)
+
+
+def _instance_renders(instance, view_layer):
+    obj = instance.object.original
+    if instance.is_instance:
+        parent = instance.parent.original if instance.parent is not None else None
+        if parent is not None and not _renders(parent, view_layer):
+            return False
+        return not obj.hide_render
+    if not _renders(obj, view_layer):
+        return False
+    # Vertex/face instancers are not drawn themselves unless asked to.
+    if obj.is_instancer and not obj.show_instancer_for_render:
+        return False
+    return True
+
+
+# ----------------------------------------------------------------------------------------------
+# The walk
+
+def _world(matrix):
+    m = np.array(matrix, dtype=np.float64)
+    return m[:3, :3], m[:3, 3]
+
+
+def _transform(positions, normals, matrix):
+    rotation, translation = _world(matrix)
+    world = (positions.astype(np.float64) @ rotation.T + translation).astype(np.float32)
+    if normals is None:
+        return world, None
+    # Normals transform with the inverse transpose; a singular matrix leaves them unscaled.
+    try:
+        normal_matrix = np.linalg.inv(rotation)
+    except np.linalg.LinAlgError:
+        normal_matrix = rotation.T
+    n = normals.astype(np.float64) @ normal_matrix
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    return world, n.astype(np.float32)
+
+
+def export_scene(depsgraph, *, smooth_normals=False, only=None):
+    """Export every rendered mesh-like object of ``depsgraph`` as SceneArrays.
+
+    ``only``: a set of original object names to restrict the export to (plain objects only),
+    e.g. the moving object during live collision detection.
+    """
+    start = time.perf_counter()
+    view_layer = depsgraph.view_layer
+    materials = _MaterialTable()
+    mesh_cache = {}
+    chunks = []     # (world vertices, triangles, polygons, materials, normals)
+    objects = []
+    lights = []
+    vertex_offset = 0
+    triangle_offset = 0
+    for instance in depsgraph.object_instances:
+        obj = instance.object
+        if obj.type == "LIGHT":
+            if only is None and _instance_renders(instance, view_layer):
+                lights.append(tuple(instance.matrix_world.translation))
+            continue
+        if obj.type not in MESH_LIKE_TYPES or not _instance_renders(instance, view_layer):
+            continue
+        if only is not None and (instance.is_instance or obj.original.name not in only):
+            continue
+        mesh_arrays, mesh = _instance_mesh(obj, mesh_cache, smooth_normals)
+        if mesh_arrays is None or len(mesh_arrays.triangles) == 0:
+            continue
+        name = obj.original.name
+        instancer = None
+        if instance.is_instance:
+            instancer = instance.parent.original.name if instance.parent is not None else name
+        world, normals = _transform(mesh_arrays.positions, mesh_arrays.normals,
+                                    instance.matrix_world)
+        if not np.isfinite(world).all():
+            bad = int(np.flatnonzero(~np.isfinite(world).all(axis=1))[0])
+            raise ExportError("Object '{}' has a non-finite (NaN or infinite) coordinate at vertex "
+                              "{}: fix or hide the object".format(name, bad))
+        slot_entries = np.array([materials.entry(m, obj) for m in _slot_materials(obj, mesh)],
+                                np.int32)
+        slots = np.clip(mesh_arrays.material_slots, 0, len(slot_entries) - 1)
+        chunks.append((world, mesh_arrays.triangles + vertex_offset, mesh_arrays.polygons,
+                       slot_entries[slots], normals))
+        count = len(mesh_arrays.triangles)
+        objects.append(ExportedObject(name, instancer, triangle_offset, count,
+                                      mesh_arrays.polygon_count))
+        vertex_offset += len(world)
+        triangle_offset += count
+    return _assemble(chunks, objects, materials, lights, smooth_normals, start)
+
+
+def _instance_mesh(obj, cache, want_normals):
+    """Local mesh arrays of an evaluated object, shared between instances of one mesh."""
+    if obj.type == "MESH" and obj.data is not None:
+        key = obj.data.as_pointer()
+        if key not in cache:
+            cache[key] = _mesh_arrays(obj.data, want_normals)
+        return cache[key], obj.data
+    # Curves, surfaces, text and metaballs: a temporary mesh, freed right after copying.
+    try:
+        mesh = obj.to_mesh()
+    except RuntimeError:
+        return None, None
+    try:
+        if mesh is None:
+            return None, None
+        return _mesh_arrays(mesh, want_normals), None
+    finally:
+        obj.to_mesh_clear()
+
+
+def _assemble(chunks, objects, materials, lights, smooth_normals, start):
+    diffuse, specular, shininess = materials.arrays()
+    if chunks:
+        vertices = np.concatenate([c[0] for c in chunks])
+        triangles = np.concatenate([c[1] for c in chunks])
+        polygons = np.concatenate([c[2] for c in chunks])
+        triangle_material = np.concatenate([c[3] for c in chunks])
+        normals = np.concatenate([c[4] for c in chunks]) if smooth_normals else None
+        counts = np.array([o.triangle_count for o in objects])
+        triangle_object = np.repeat(np.arange(len(objects), dtype=np.int32), counts)
+    else:
+        vertices = np.zeros((0, 3), np.float32)
+        triangles = np.zeros((0, 3), np.int32)
+        polygons = triangle_material = triangle_object = np.zeros(0, np.int32)
+        normals = np.zeros((0, 3), np.float32) if smooth_normals else None
+    return SceneArrays(
+        vertices=vertices, triangles=triangles, triangle_object=triangle_object,
+        triangle_polygon=polygons, triangle_material=triangle_material.astype(np.int32),
+        material_diffuse=diffuse, material_specular=specular, material_roughness=shininess,
+        vertex_normals=normals, objects=objects, material_names=list(materials.names),
+        lights=np.asarray(lights, np.float32).reshape(-1, 3),
+        seconds=time.perf_counter() - start)

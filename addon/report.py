@@ -1,0 +1,122 @@
+"""The kdcast report: tree statistics, preview timings and the sweep steps' code locations.
+
+``build_report(context)`` gathers the session's last results into a JSON-ready dict;
+``to_markdown(report)`` formats it for people (and the "kdcast Report" Text datablock).
+"""
+
+import datetime
+import math
+import os
+import platform
+
+import bpy
+
+from . import native, session
+
+STAT_KEYS = ("triangles", "nodes", "leaves", "empty_leaves", "references", "min_depth",
+             "max_depth", "sah_cost", "memory_bytes", "build_seconds")
+SHADING_NAMES = {"SIMPLE": "simple", "SHADOWS": "shadows", "BRDF": "brdf"}
+
+
+def _finite(value):
+    """JSON has no inf/NaN: report them as None (not measured / not meaningful)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _sweep_steps():
+    module = native.load()
+    if module is None or not hasattr(module, "sweep_steps"):
+        return None, native.error() or "this kdcast build has no sweep_steps()"
+    steps = {}
+    for name, (path, first, last) in module.sweep_steps().items():
+        steps[name] = {"file": str(path), "first_line": int(first), "last_line": int(last)}
+    return steps, None
+
+
+def build_report(context):
+    """The report of the session's tree and last preview renders, as a JSON-ready dict."""
+    state = session.state()
+    settings = context.scene.kdcast
+    stats = state.stats or {}
+    steps, steps_error = _sweep_steps()
+    module = native.load()
+    threads = state.threads if state.threads is not None else (settings.threads or None)
+    report = {
+        "blender_version": bpy.app.version_string,
+        "kdcast_version": getattr(module, "__version__", None) if module else None,
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": "{} ({} cores), {}".format(platform.machine(), os.cpu_count(),
+                                               platform.platform()),
+        "scene": context.scene.name,
+        "objects": len(state.arrays.objects) if state.arrays is not None else None,
+        "export_seconds": state.export_seconds,
+    }
+    for key in STAT_KEYS:
+        report[key] = stats.get(key)
+    report.update({
+        "build_parameters": dict(state.build_settings) or None,
+        "width": state.width,
+        "height": state.height,
+        "pixels": state.pixels,
+        "fps_kdtree": state.fps_kdtree,
+        "fps_brute": state.fps_brute,
+        "render_seconds_kdtree": state.render_seconds_kdtree,
+        "render_seconds_brute": state.render_seconds_brute,
+        "speedup": (state.fps_kdtree / state.fps_brute
+                    if state.fps_kdtree and state.fps_brute else None),
+        "shading": SHADING_NAMES.get(state.shading or settings.shading),
+        "smooth_normals": bool(state.smooth_normals if state.smooth_normals is not None
+                               else settings.smooth_normals),
+        # None means "all cores": report the number that actually ran.
+        "threads": threads if threads else os.cpu_count(),
+        "view": state.view_source,
+        "sweep_steps": steps,
+    })
+    if steps_error:
+        report["sweep_steps_error"] = steps_error
+    return {key: _finite(value) for key, value in report.items()}
+
+
+def _cell(value, digits=4):
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        return "{:.{}g}".format(value, digits)
+    return str(value)
+
+
+def to_markdown(report):
+    """The report as a Markdown document."""
+    lines = ["# kdcast report", "",
+             "Scene **{}**, Blender {}, kdcast {}, {} — {}, {} thread(s).".format(
+                 report.get("scene"), report.get("blender_version"),
+                 _cell(report.get("kdcast_version")), report.get("date"),
+                 report.get("machine"), _cell(report.get("threads"))), "",
+             "## Tree", "", "| statistic | value |", "|---|---|"]
+    for key in ("objects",) + STAT_KEYS + ("export_seconds",):
+        lines.append("| {} | {} |".format(key.replace("_", " "), _cell(report.get(key))))
+    lines += ["", "## Preview", "",
+              "{} × {} image, {} pixel(s) traced, {} shading{}.".format(
+                  _cell(report.get("width")), _cell(report.get("height")),
+                  _cell(report.get("pixels")), _cell(report.get("shading")),
+                  ", smooth normals" if report.get("smooth_normals") else ""), "",
+              "| accelerator | seconds per frame | FPS |", "|---|---|---|",
+              "| kd-tree | {} | {} |".format(_cell(report.get("render_seconds_kdtree")),
+                                           _cell(report.get("fps_kdtree"))),
+              "| none (linear list) | {} | {} |".format(_cell(report.get("render_seconds_brute")),
+                                                      _cell(report.get("fps_brute")))]
+    if report.get("speedup"):
+        lines += ["", "The kd-tree is {:.1f}× faster than the linear list.".format(
+            report["speedup"])]
+    lines += ["", "## Sweep steps (Wald & Havran 2006) in the source", ""]
+    steps = report.get("sweep_steps")
+    if steps:
+        lines += ["| step | file | lines |", "|---|---|---|"]
+        for name, where in steps.items():
+            lines.append("| {} | `{}` | {}–{} |".format(name, where["file"], where["first_line"],
+                                                     where["last_line"]))
+    else:
+        lines.append("Not available: {}".format(report.get("sweep_steps_error", "unknown")))
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,70 @@
+"""The add-on's last results, kept in Python (never in bpy data, so undo cannot invalidate them).
+
+``state()`` is what the panels, the report and headless scripts read. Loading another .blend
+file starts a fresh session.
+"""
+
+from dataclasses import dataclass, field
+
+import bpy
+
+
+@dataclass
+class SessionState:
+    scene_name: "str | None" = None
+    arrays: object = None          # export.SceneArrays the tree was built from
+    tree: object = None            # kdcast.KdTree
+    brute: object = None           # kdcast.BruteForce over the same arrays, built on demand
+    stats: dict = field(default_factory=dict)
+    export_seconds: "float | None" = None
+    build_settings: dict = field(default_factory=dict)
+    # Preview: the last render per accelerator.
+    fps_kdtree: "float | None" = None
+    fps_brute: "float | None" = None
+    render_seconds_kdtree: "float | None" = None
+    render_seconds_brute: "float | None" = None
+    pixels: "int | None" = None
+    width: "int | None" = None
+    height: "int | None" = None
+    shading: "str | None" = None
+    smooth_normals: "bool | None" = None
+    threads: "int | None" = None
+    view_source: "str | None" = None
+    # Interactive results.
+    last_pick: "dict | None" = None
+    last_collision: "dict | None" = None
+    render_progress: "float | None" = None   # 0..1 while a modal preview runs
+
+    def clear_render(self):
+        self.fps_kdtree = self.fps_brute = None
+        self.render_seconds_kdtree = self.render_seconds_brute = None
+        self.pixels = None
+
+
+_state = SessionState()
+
+
+def state():
+    return _state
+
+
+def reset():
+    global _state
+    _state = SessionState()
+    return _state
+
+
+@bpy.app.handlers.persistent
+def _on_load_post(*_args):
+    reset()
+
+
+def register():
+    if _on_load_post not in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.append(_on_load_post)
+
+
+def unregister():
+    if _on_load_post in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(_on_load_post)
+    reset()

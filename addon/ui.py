@@ -1,0 +1,163 @@
+"""Panels: 3D Viewport > Sidebar > "Kd-tree"."""
+
+import textwrap
+
+import bpy
+
+from . import native, session
+from .operators import collide
+
+
+def _wrapped(layout, text, icon="NONE", width=42):
+    for i, line in enumerate(textwrap.wrap(text, width) or [""]):
+        layout.label(text=line, icon=icon if i == 0 else "BLANK1")
+
+
+def _fmt(value, spec="{:.3g}"):
+    return "—" if value is None else spec.format(value)
+
+
+class _KdtreePanel:
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Kd-tree"
+
+
+class KDCAST_PT_main(_KdtreePanel, bpy.types.Panel):
+    bl_idname = "KDCAST_PT_main"
+    bl_label = "Kd-tree"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.kdcast
+        problem = native.error()
+        if problem:
+            box = layout.box()
+            _wrapped(box, problem, icon="ERROR")
+            return
+        layout.operator("kdcast.build_tree", icon="OUTLINER_DATA_LATTICE")
+        stats = session.state().stats
+        if stats:
+            col = layout.column(align=True)
+            col.label(text="{} triangles".format(stats.get("triangles")))
+            col.label(text="{} nodes, {} leaves".format(stats.get("nodes"), stats.get("leaves")))
+            col.label(text="Depth {} – {}".format(stats.get("min_depth"), stats.get("max_depth")))
+            col.label(text="Built in {} s".format(_fmt(stats.get("build_seconds"))))
+        else:
+            layout.label(text="No tree built yet", icon="INFO")
+        layout.prop(settings, "threads")
+
+
+class KDCAST_PT_build_settings(_KdtreePanel, bpy.types.Panel):
+    bl_label = "Build Settings"
+    bl_parent_id = "KDCAST_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        settings = context.scene.kdcast
+        for name in ("traversal_cost", "intersection_cost", "empty_bonus", "max_depth", "clip"):
+            layout.prop(settings, name)
+
+
+class KDCAST_PT_preview(_KdtreePanel, bpy.types.Panel):
+    bl_label = "Ray-cast Preview"
+    bl_parent_id = "KDCAST_PT_main"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.kdcast
+        state = session.state()
+        col = layout.column()
+        col.use_property_split = True
+        col.prop(settings, "view")
+        col.prop(settings, "shading")
+        col.prop(settings, "smooth_normals")
+        sub = col.column(align=True)
+        sub.prop(settings, "resolution_x", text="Resolution X")
+        sub.prop(settings, "resolution_y", text="Y")
+        col.prop(settings, "region_size")
+        col.prop(settings, "accelerator")
+        if state.render_progress is not None:
+            if hasattr(layout, "progress"):  # Blender 4.0+
+                layout.progress(factor=state.render_progress, text="Rendering… (Esc cancels)")
+            else:
+                layout.label(text="Rendering {:.0f} %… (Esc cancels)".format(
+                    100 * state.render_progress), icon="RENDER_ANIMATION")
+        else:
+            layout.operator("kdcast.render_preview", icon="RENDER_STILL")
+        if state.pixels:
+            col = layout.column(align=True)
+            col.label(text="{} pixels".format(state.pixels))
+            col.label(text="Kd-tree: {} FPS".format(_fmt(state.fps_kdtree)))
+            col.label(text="Linear list: {} FPS".format(_fmt(state.fps_brute)))
+
+
+class KDCAST_PT_boxes(_KdtreePanel, bpy.types.Panel):
+    bl_label = "Bounding Boxes"
+    bl_parent_id = "KDCAST_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.kdcast
+        row = layout.row(align=True)
+        row.prop(settings, "box_min_depth")
+        row.prop(settings, "box_max_depth")
+        layout.prop(settings, "boxes_leaves_only")
+        row = layout.row(align=True)
+        row.operator("kdcast.show_boxes", icon="MESH_CUBE")
+        row.operator("kdcast.clear_boxes", icon="X", text="Clear")
+
+
+class KDCAST_PT_interact(_KdtreePanel, bpy.types.Panel):
+    bl_label = "Pick and Collide"
+    bl_parent_id = "KDCAST_PT_main"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.kdcast
+        state = session.state()
+        layout.operator("kdcast.select_triangle", icon="EYEDROPPER")
+        pick = state.last_pick
+        if pick:
+            layout.label(text="{} · polygon {} · {:.4g}".format(
+                pick["instancer"] or pick["object"], pick["polygon"], pick["distance"]))
+        row = layout.row(align=True)
+        row.operator("kdcast.detect_collisions", icon="MOD_PHYSICS")
+        row.prop(settings, "collision_live", toggle=True, icon="PLAY")
+        row.operator("kdcast.clear_collisions", icon="X", text="")
+        hit = state.last_collision
+        if hit:
+            if hit.get("error"):
+                _wrapped(layout, hit["error"], icon="ERROR")
+            else:
+                layout.label(text=collide.summary(hit))
+
+
+class KDCAST_PT_report(_KdtreePanel, bpy.types.Panel):
+    bl_label = "Report"
+    bl_parent_id = "KDCAST_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.kdcast
+        layout.prop(settings, "report_json_path")
+        layout.prop(settings, "report_markdown_path")
+        layout.operator("kdcast.write_report", icon="TEXT")
+
+
+CLASSES = (KDCAST_PT_main, KDCAST_PT_build_settings, KDCAST_PT_preview, KDCAST_PT_boxes,
+           KDCAST_PT_interact, KDCAST_PT_report)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
