@@ -5,6 +5,7 @@
 // unprojected far point). Blender's RegionView3D view_matrix / window_matrix and a camera's
 // matrix_world / calc_matrix_camera(...) give exactly these matrices (inverted).
 #pragma once
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <stdexcept>
@@ -51,16 +52,26 @@ struct Mat4 {
         return s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0;
     }
 
-    // |det| / product of row lengths: 1 for orthogonal rows, 0 for singular ones, whatever the
-    // scale. A raw determinant cannot tell a singular matrix from a tiny near plane.
-    double conditioning() const {
-        double norms = 1.0;
-        for (int i = 0; i < 4; ++i) {
-            double s = 0.0;
-            for (int j = 0; j < 4; ++j) s += (*this)(i, j) * (*this)(i, j);
-            norms *= std::sqrt(s);
+    // |det| after scaling rows and columns to unit max entries (Ruiz equilibration): about 1 for
+    // any usable camera matrix, 0 for a singular one. A raw determinant cannot tell a singular
+    // matrix from a tiny near plane, and row norms alone mistake a far-away eye for singularity.
+    double equilibrated_determinant() const {
+        Mat4 a = *this;
+        for (int pass = 0; pass < 8; ++pass) {
+            for (int i = 0; i < 4; ++i) {
+                double big = 0.0;
+                for (int j = 0; j < 4; ++j) big = std::max(big, std::abs(a(i, j)));
+                if (big > 0.0)
+                    for (int j = 0; j < 4; ++j) a(i, j) /= std::sqrt(big);
+            }
+            for (int j = 0; j < 4; ++j) {
+                double big = 0.0;
+                for (int i = 0; i < 4; ++i) big = std::max(big, std::abs(a(i, j)));
+                if (big > 0.0)
+                    for (int i = 0; i < 4; ++i) a(i, j) /= std::sqrt(big);
+            }
         }
-        return norms > 0.0 ? std::abs(determinant()) / norms : 0.0;
+        return std::abs(a.determinant());
     }
 };
 
@@ -135,7 +146,7 @@ private:
     static void check_matrix(const Mat4& m, const char* name) {
         for (double x : m.m)
             if (!std::isfinite(x)) throw std::invalid_argument(std::string(name) + " has a NaN or infinite entry");
-        if (!(m.conditioning() > 1e-12)) throw std::invalid_argument(std::string(name) + " is singular");
+        if (!(m.equilibrated_determinant() > 1e-12)) throw std::invalid_argument(std::string(name) + " is singular");
     }
 
     bool unproject(double x, double y, double z, Vec3d& out) const {

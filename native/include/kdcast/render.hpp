@@ -49,10 +49,13 @@ struct ImageView {
 // region pixels done; returning false cancels. Exceptions it throws stop the render and propagate.
 using ProgressPoll = std::function<bool(double fraction)>;
 
-// Offset of a shadow ray's origin from its hit point: at least the course's 1e-3, and a few
-// hundred float ulps of the hit point's magnitude so scenes far from the origin have no acne.
-constexpr double shadow_offset_absolute = 1e-3;
-constexpr double shadow_offset_relative = 1e-5;
+// Where a shadow ray starts: the hit point moved towards the light by the course's 1e-3 (or more
+// far from the origin) and off the surface, on the light's side, by about 8 float32 ulps of the
+// point's magnitude. The hit point itself is computed in double from the corners, so the only
+// error left to clear is rounding the origin to float32: ~0.5 ulp. Keeping the offset that small
+// also keeps it far below any real gap between a surface and the geometry shadowing it.
+constexpr double shadow_offset_along_light = 1e-3;
+constexpr double shadow_offset_relative = 1e-6;
 
 // Throws std::invalid_argument when the accelerator was not built from the scene's triangles
 // (a different count, or a sampled triangle whose corners differ).

@@ -1,0 +1,235 @@
+// Tiles, threads, progress and the per-pixel shading of the ray-cast preview (see render.hpp).
+#include "kdcast/render.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <exception>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <thread>
+
+#include "kdcast/thread_pool.hpp"
+
+namespace kdcast {
+
+void check_same_geometry(const Scene& scene, const Mesh& accel_mesh) {
+    const Mesh& mesh = scene.mesh();
+    if (mesh.size() != accel_mesh.size() || mesh.vertices().size() != accel_mesh.vertices().size())
+        throw std::invalid_argument("accel was built from " + std::to_string(accel_mesh.vertices().size()) +
+                                    " vertices and " + std::to_string(accel_mesh.size()) +
+                                    " triangles, the scene has " + std::to_string(mesh.vertices().size()) +
+                                    " and " + std::to_string(mesh.size()) + "; build both from the same arrays");
+    // A full comparison would cost more than a small preview frame; a spread of samples catches
+    // a tree built from another mesh of the same size.
+    const std::size_t n = mesh.size();
+    const std::size_t samples = std::min<std::size_t>(n, 257);
+    for (std::size_t k = 0; k < samples; ++k) {
+        const std::size_t i = samples == 1 ? 0 : k * (n - 1) / (samples - 1);
+        const TriangleVertices &a = mesh.corners(i), &b = accel_mesh.corners(i);
+        const bool same = a.p0.x == b.p0.x && a.p0.y == b.p0.y && a.p0.z == b.p0.z && a.p1.x == b.p1.x &&
+                          a.p1.y == b.p1.y && a.p1.z == b.p1.z && a.p2.x == b.p2.x && a.p2.y == b.p2.y &&
+                          a.p2.z == b.p2.z;
+        if (!same)
+            throw std::invalid_argument("accel and scene differ at triangle " + std::to_string(i) +
+                                        "; build both from the same arrays");
+    }
+}
+
+namespace {
+
+template <class Accel>
+class PixelShader {
+public:
+    PixelShader(const Scene& scene, const Accel& accel, const RenderSettings& settings)
+        : scene_(scene), accel_(accel), settings_(settings) {}
+
+    Vec3d shade(const Ray& ray, const Hit& hit) const {
+        const std::size_t tri = std::size_t(hit.triangle);
+        const Material& material = scene_.material_of(tri);
+        const Vec3d p = scene_.point_on(tri, hit.u, hit.v);
+        const Vec3d to_light = settings_.light_position - p;
+        const double light_distance = length(to_light);
+        // A light exactly on the surface lights nothing in particular; keep the ambient term.
+        const Vec3d l = light_distance > 0.0 ? to_light / light_distance : Vec3d(0.0, 0.0, 0.0);
+        Vec3d n = settings_.smooth_normals ? scene_.shading_normal(tri, hit.u, hit.v)
+                                           : Vec3d(scene_.geometric_normal(tri));
+        if (settings_.shading == ShadingModel::simple) {
+            const bool dark = settings_.shadows && in_shadow(tri, p, l, light_distance);
+            return shade_simple(n, l, material, dark);
+        }
+        const Vec3d v = -Vec3d(ray.direction);
+        if (dot(n, v) < 0.0) n = -n;
+        // Only a lit surface can be shadowed: skip the occlusion ray when N·L already says dark.
+        const bool dark = settings_.shadows && dot(n, l) > 0.0 && in_shadow(tri, p, l, light_distance);
+        return shade_brdf(n, l, v, material, settings_.lighting, dark);
+    }
+
+private:
+    // An occlusion ray from p towards the light, starting just off the surface (see render.hpp):
+    // moving along L alone would not clear the surface under grazing light.
+    bool in_shadow(std::size_t tri, const Vec3d& p, const Vec3d& l, double light_distance) const {
+        if (!(light_distance > 0.0)) return false;
+        const double off_surface = shadow_offset_relative * max_component(abs(p));
+        const double along_light = std::max(shadow_offset_along_light, off_surface);
+        const Vec3d ng(scene_.geometric_normal(tri));
+        const double side = dot(ng, l) >= 0.0 ? 1.0 : -1.0;
+        const Vec3d origin = p + l * along_light + ng * (side * off_surface);
+        const double eps = along_light;
+        Ray ray;
+        ray.origin = Vec3f(origin);
+        const Vec3d to_light = settings_.light_position - Vec3d(ray.origin);
+        const double distance = length(to_light);
+        // Stop short of the light so a light sitting on a surface does not shadow itself.
+        const double reach = distance - eps;
+        if (!(reach > 0.0)) return false;
+        ray.direction = Vec3f(to_light / distance);
+        ray.tmin = 0.0f;
+        ray.tmax = float(reach);
+        return accel_.occluded(ray);
+    }
+
+    const Scene& scene_;
+    const Accel& accel_;
+    const RenderSettings& settings_;
+};
+
+void fill_background(ImageView image, const PixelRegion& region, float value) {
+    auto fill_row_span = [&](int y, int x0, int x1) {
+        float* row = image.pixels + std::size_t(y) * std::size_t(image.width) * 3;
+        std::fill(row + 3 * std::size_t(x0), row + 3 * std::size_t(x1), value);
+    };
+    for (int y = 0; y < image.height; ++y) {
+        if (y < region.y0 || y >= region.y1) {
+            fill_row_span(y, 0, image.width);
+        } else {
+            fill_row_span(y, 0, region.x0);
+            fill_row_span(y, region.x1, image.width);
+        }
+    }
+}
+
+PixelRegion resolve_region(const RenderSettings& settings, const Camera& camera) {
+    PixelRegion r = settings.region;
+    if (r.x1 <= r.x0 && r.y1 <= r.y0 && r.x0 == 0 && r.y0 == 0) return {0, 0, camera.width(), camera.height()};
+    if (r.x0 < 0 || r.y0 < 0 || r.x1 > camera.width() || r.y1 > camera.height() || r.x0 >= r.x1 || r.y0 >= r.y1)
+        throw std::invalid_argument("region (" + std::to_string(r.x0) + ", " + std::to_string(r.y0) + ", " +
+                                    std::to_string(r.x1) + ", " + std::to_string(r.y1) +
+                                    ") must satisfy 0 <= x0 < x1 <= width and 0 <= y0 < y1 <= height for a " +
+                                    std::to_string(camera.width()) + " x " + std::to_string(camera.height()) +
+                                    " image");
+    return r;
+}
+
+template <class Accel>
+bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, const RenderSettings& settings,
+                  ImageView image, const ProgressPoll& poll) {
+    if (image.width != camera.width() || image.height != camera.height())
+        throw std::invalid_argument("image and camera sizes differ");
+    if (settings.smooth_normals && !scene.has_vertex_normals())
+        throw std::invalid_argument("smooth_normals needs a Scene with vertex_normals");
+    if (settings.tile_size < 1) throw std::invalid_argument("tile_size must be >= 1");
+    for (int k = 0; k < 3; ++k)
+        if (!std::isfinite(settings.light_position[k]))
+            throw std::invalid_argument("light_position has a NaN or infinite coordinate");
+    check_same_geometry(scene, accel.mesh());
+
+    const PixelRegion region = resolve_region(settings, camera);
+    fill_background(image, region, settings.background);
+
+    const int tile = settings.tile_size;
+    const std::size_t tiles_x = std::size_t((region.x1 - region.x0 + tile - 1) / tile);
+    const std::size_t tiles_y = std::size_t((region.y1 - region.y0 + tile - 1) / tile);
+    const std::size_t tile_count = tiles_x * tiles_y;
+    const double total_pixels = double(region.pixels());
+
+    const PixelShader<Accel> shader(scene, accel, settings);
+    std::atomic<long long> pixels_done{0};
+    std::atomic<bool> cancelled{false};
+
+    auto render_tile_range = [&](std::size_t begin, std::size_t end) {
+        for (std::size_t t = begin; t < end; ++t) {
+            if (cancelled.load(std::memory_order_relaxed)) return;
+            const int x0 = region.x0 + int(t % tiles_x) * tile, y0 = region.y0 + int(t / tiles_x) * tile;
+            const int x1 = std::min(x0 + tile, region.x1), y1 = std::min(y0 + tile, region.y1);
+            for (int y = y0; y < y1; ++y) {
+                float* row = image.pixels + std::size_t(y) * std::size_t(image.width) * 3;
+                for (int x = x0; x < x1; ++x) {
+                    const Ray ray = camera.primary_ray(x, y);
+                    Hit hit;
+                    float* px = row + 3 * std::size_t(x);
+                    if (accel.intersect(ray, hit)) {
+                        const Vec3d c = shader.shade(ray, hit);
+                        px[0] = float(c.x); px[1] = float(c.y); px[2] = float(c.z);
+                    } else {
+                        px[0] = px[1] = px[2] = settings.background;
+                    }
+                }
+            }
+            pixels_done.fetch_add((long long)(x1 - x0) * (y1 - y0), std::memory_order_relaxed);
+        }
+    };
+
+    if (!poll) {
+        parallel_for(tile_count, 1, settings.threads, render_tile_range);
+        return true;
+    }
+
+    // Workers render on their own threads; this thread only polls, so a UI callback (which may
+    // need a lock such as Python's GIL) never runs inside the hot loop.
+    std::mutex mutex;
+    std::condition_variable finished_cv;
+    bool finished = false;
+    std::exception_ptr worker_error;
+    std::thread runner([&] {
+        try {
+            parallel_for(tile_count, 1, settings.threads, render_tile_range);
+        } catch (...) {
+            worker_error = std::current_exception();
+        }
+        std::lock_guard<std::mutex> lock(mutex);
+        finished = true;
+        finished_cv.notify_one();
+    });
+    try {
+        for (;;) {
+            {
+                std::unique_lock<std::mutex> lock(mutex);
+                if (finished_cv.wait_for(lock, std::chrono::milliseconds(40), [&] { return finished; })) break;
+            }
+            const long long done = pixels_done.load(std::memory_order_relaxed);
+            // All pixels written but the workers not yet joined: leave 1.0 to the final call.
+            if (done >= region.pixels()) continue;
+            if (!poll(double(done) / total_pixels)) {
+                cancelled.store(true);
+                break;
+            }
+        }
+    } catch (...) {
+        cancelled.store(true);
+        runner.join();
+        throw;
+    }
+    runner.join();
+    if (worker_error) std::rethrow_exception(worker_error);
+    if (cancelled.load()) return false;
+    // The last call reports completion; the image is done, so its answer cannot cancel anything.
+    poll(1.0);
+    return true;
+}
+
+}  // namespace
+
+bool render_image(const Scene& scene, const KdTree& accel, const Camera& camera, const RenderSettings& settings,
+                  ImageView image, const ProgressPoll& poll) {
+    return render_tiles(scene, accel, camera, settings, image, poll);
+}
+
+bool render_image(const Scene& scene, const BruteForce& accel, const Camera& camera, const RenderSettings& settings,
+                  ImageView image, const ProgressPoll& poll) {
+    return render_tiles(scene, accel, camera, settings, image, poll);
+}
+
+}  // namespace kdcast
