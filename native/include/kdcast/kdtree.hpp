@@ -137,10 +137,12 @@ private:
         std::uint32_t node_index = 0;
         float t0 = t_enter, t1 = t_exit;
         for (;;) {
-            // A hit closer than this node's entry is final: nothing behind can be nearer.
-            if (!AnyHit && found && closest < t0) break;
+            // A hit closer than this node's entry makes the node useless. Skip it rather than stop:
+            // a ray lying in a split plane pushes both children with the same interval, so the
+            // stack is not always ordered by entry distance.
+            const bool skip = !AnyHit && found && closest < t0;
             const KdNode& node = nodes_[node_index];
-            if (!node.is_leaf()) {
+            if (!skip && !node.is_leaf()) {
                 const int axis = node.split_axis();
                 const float split = node.split_position();
                 const float o = ray.origin[axis];
@@ -167,7 +169,7 @@ private:
                 }
                 continue;
             }
-            const std::uint32_t count = node.ref_count();
+            const std::uint32_t count = skip ? 0u : node.ref_count();
             const std::uint32_t* refs = refs_.data() + node.first_ref();
             for (std::uint32_t i = 0; i < count; ++i) {
                 const std::uint32_t tri = refs[i];
