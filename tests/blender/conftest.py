@@ -1,0 +1,113 @@
+"""Shared set-up for the add-on tests: with a bpy wheel (`python -m pytest tests/blender`) or
+inside Blender (`blender -b --factory-startup --python-exit-code 1 -P tests/blender/run_in_blender.py`).
+
+- The add-on is loaded from the checkout once per session and unregistered at the end (bpy 4.5
+  hangs at exit otherwise).
+- The bundled native module (addon/_vendor) is refreshed from .venv when that build is newer,
+  unless KDCAST_TEST_NO_VENDOR=1 (then the bundle is tested as it is).
+- Every test gets an empty scene and runs under a hard timeout (KDCAST_TEST_TIMEOUT seconds,
+  default 120): a hung test dumps its traceback and ends the process instead of blocking CI.
+"""
+
+import faulthandler
+import fcntl
+import glob
+import os
+import sys
+
+import pytest
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.join(REPO, "blender_scripts"))
+
+import bpy  # noqa: E402
+
+import addon_loader  # noqa: E402
+import build_addon_zip  # noqa: E402
+
+TIMEOUT = float(os.environ.get("KDCAST_TEST_TIMEOUT", "120"))
+
+
+def _newest_so(folder):
+    files = glob.glob(os.path.join(folder, "_kdcast*.so"))
+    return max((os.path.getmtime(f), os.path.getsize(f)) for f in files) if files else None
+
+
+def _refresh_vendor():
+    """Bundle the current .venv build, so the tests never run a stale native module."""
+    if os.environ.get("KDCAST_TEST_NO_VENDOR") == "1":
+        return
+    try:
+        source = build_addon_zip.find_kdcast()
+    except SystemExit:
+        return  # nothing built: the tests that need kdcast fail with the add-on's message
+    target = os.path.join(build_addon_zip.VENDOR, "kdcast")
+    with open("/tmp/kdcast-vendor.lock", "w") as lock:  # bpy and Blender runs may overlap
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if _newest_so(source) != _newest_so(target):
+            build_addon_zip.vendor(source)
+
+
+def pytest_configure(config):
+    _refresh_vendor()
+
+
+def pytest_report_header(config):
+    return "bpy {} ({})".format(bpy.app.version_string, sys.executable)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def addon():
+    module = addon_loader.load_addon()
+    yield module
+    addon_loader.unload_addon()
+
+
+@pytest.fixture(autouse=True)
+def _timeout():
+    faulthandler.dump_traceback_later(TIMEOUT, exit=True)
+    yield
+    faulthandler.cancel_dump_traceback_later()
+
+
+def _empty_scene(addon):
+    from kdcast_blender.operators import collide
+    collide.set_live(False)
+    for collection in (bpy.data.objects, bpy.data.meshes, bpy.data.curves, bpy.data.materials,
+                       bpy.data.cameras, bpy.data.lights, bpy.data.collections,
+                       bpy.data.images, bpy.data.texts, bpy.data.node_groups):
+        if len(collection):
+            bpy.data.batch_remove(list(collection))
+    scene = bpy.context.scene
+    settings = scene.kdcast
+    for prop in settings.bl_rna.properties:
+        if prop.identifier not in {"rna_type", "name"}:
+            settings.property_unset(prop.identifier)
+    scene.camera = None
+    addon.session.reset()
+    return scene
+
+
+@pytest.fixture(autouse=True)
+def scene(addon):
+    """An empty scene (no objects, materials, images, texts) and default kdcast settings."""
+    scene = _empty_scene(addon)
+    yield scene
+    _empty_scene(addon)
+
+
+@pytest.fixture
+def kdcast(addon):
+    """The native module the add-on uses; fails (not skips) when it cannot be imported."""
+    module = addon.native.load()
+    if module is None:
+        pytest.fail(addon.native.error())
+    return module
+
+
+def require_feature(addon, feature):
+    """Fail clearly when the native module lacks what a test needs (never skip silently)."""
+    missing = addon.native.missing_features(feature)
+    if missing:
+        pytest.fail("kdcast native module lacks {} (feature '{}'): {}".format(
+            ", ".join(missing), feature, addon.native.describe()))

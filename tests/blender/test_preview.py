@@ -1,0 +1,140 @@
+"""Ray-cast preview: the image holds exactly what kdcast.render returns for the exported arrays."""
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+from conftest import require_feature
+
+WIDTH, HEIGHT = 64, 48
+
+
+@pytest.fixture
+def render_scene(addon):
+    require_feature(addon, "render")
+    objects = scenes.the_scene()
+    settings = bpy.context.scene.kdcast
+    settings.resolution_x, settings.resolution_y = WIDTH, HEIGHT
+    return objects
+
+
+def camera_matrices(camera, width, height):
+    """The contract's mapping, computed here from bpy directly (not through the add-on)."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    evaluated = camera.evaluated_get(depsgraph)
+    projection = evaluated.calc_matrix_camera(depsgraph, x=width, y=height)
+    return np.array(evaluated.matrix_world), np.array(projection.inverted())
+
+
+def preview_pixels():
+    image = bpy.data.images["kdcast Preview"]
+    assert image.is_float
+    assert tuple(image.size) == (WIDTH, HEIGHT)
+    pixels = np.empty(WIDTH * HEIGHT * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(HEIGHT, WIDTH, 4)
+
+
+def direct_render(addon, kdcast, objects, **kwargs):
+    arrays = addon.session.state().arrays
+    scene = kdcast.Scene(arrays.vertices, arrays.triangles, triangle_object=arrays.triangle_material,
+                         object_diffuse=arrays.material_diffuse,
+                         object_specular=arrays.material_specular,
+                         object_roughness=arrays.material_roughness,
+                         vertex_normals=arrays.vertex_normals)
+    tree = kdcast.KdTree(arrays.vertices, arrays.triangles)
+    view_inverse, projection_inverse = camera_matrices(objects["camera"], WIDTH, HEIGHT)
+    image, _ = kdcast.render(scene, tree, view_inverse, projection_inverse, WIDTH, HEIGHT,
+                             np.array(objects["light"].location), **kwargs)
+    return image
+
+
+@pytest.mark.parametrize("shading, smooth, kwargs", [
+    ("SIMPLE", False, dict(shading="simple")),
+    ("SHADOWS", False, dict(shading="simple", shadows=True)),
+    ("BRDF", False, dict(shading="brdf")),
+    ("BRDF", True, dict(shading="brdf", smooth_normals=True)),
+])
+def test_preview_equals_kdcast_render(addon, kdcast, render_scene, shading, smooth, kwargs):
+    settings = bpy.context.scene.kdcast
+    settings.shading, settings.smooth_normals = shading, smooth
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    pixels = preview_pixels()
+    expected = direct_render(addon, kdcast, render_scene, **kwargs)
+    np.testing.assert_allclose(pixels[..., :3], expected, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(pixels[..., 3], 1.0)
+    assert np.mean(np.any(np.abs(expected - 0.25) > 1e-3, axis=2)) > 0.3  # the scene is in view
+    state = addon.session.state()
+    assert state.pixels == WIDTH * HEIGHT and state.fps_kdtree > 0 and state.fps_brute is None
+    assert state.shading == shading
+
+
+def test_camera_looks_at_its_target(addon, kdcast, render_scene):
+    """Independent of kdcast.render: the centre pixel shows the red box, simple-shaded."""
+    box = render_scene["box"]
+    render_scene["camera"].location = (-0.8, -7.0, 0.75)
+    render_scene["camera"].rotation_euler = (np.pi / 2, 0.0, 0.0)  # looking along +Y
+    scenes.update()
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    centre = preview_pixels()[HEIGHT // 2, WIDTH // 2, :3]
+    ratio = centre / np.array([0.8, 0.1, 0.1])
+    # (0.5 + |N.L|) Kd: one factor for all three channels, between 0.5 and 1.5.
+    assert 0.5 <= ratio[0] <= 1.5
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-4)
+    assert box.name in [o.name for o in addon.session.state().arrays.objects]
+
+
+def test_brute_force_records_its_own_fps_and_matches(addon, render_scene):
+    bpy.ops.kdcast.render_preview()
+    kd_pixels = preview_pixels().copy()
+    bpy.context.scene.kdcast.accelerator = "BRUTE"
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    np.testing.assert_allclose(preview_pixels(), kd_pixels, atol=1e-6)
+    state = addon.session.state()
+    assert state.fps_kdtree > 0 and state.fps_brute > 0
+    assert state.render_seconds_brute == pytest.approx(1.0 / state.fps_brute)
+
+
+def test_region_renders_only_the_centred_square(addon, render_scene):
+    bpy.context.scene.kdcast.region_size = 20
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    pixels = preview_pixels()[..., :3]
+    x0, y0 = (WIDTH - 20) // 2, (HEIGHT - 20) // 2
+    outside = np.ones((HEIGHT, WIDTH), bool)
+    outside[y0:y0 + 20, x0:x0 + 20] = False
+    np.testing.assert_allclose(pixels[outside], 0.25, atol=1e-6)
+    assert np.any(np.abs(pixels[~outside] - 0.25) > 1e-3)
+    assert addon.session.state().pixels == 400
+
+
+def test_image_is_reused_and_resized(addon, render_scene):
+    bpy.ops.kdcast.render_preview()
+    first = bpy.data.images["kdcast Preview"]
+    bpy.context.scene.kdcast.resolution_x = 32
+    bpy.ops.kdcast.render_preview()
+    assert [i.name for i in bpy.data.images] == ["kdcast Preview"]
+    assert bpy.data.images["kdcast Preview"] == first
+    assert tuple(first.size) == (32, HEIGHT)
+
+
+def test_no_camera_is_a_clear_error(addon, render_scene):
+    bpy.context.scene.camera = None
+    with pytest.raises(RuntimeError, match="no active camera"):
+        bpy.ops.kdcast.render_preview()
+    assert "kdcast Preview" not in bpy.data.images
+
+
+def test_empty_scene_is_a_clear_error(addon):
+    require_feature(addon, "render")
+    scenes.camera()
+    with pytest.raises(RuntimeError, match="no visible mesh triangles"):
+        bpy.ops.kdcast.render_preview()
+
+
+def test_missing_renderer_fails_clearly(addon, render_scene, monkeypatch):
+    class TreeOnly:  # a native build without the renderer
+        KdTree = BruteForce = object
+    monkeypatch.setattr(addon.native, "_module", TreeOnly)
+    with pytest.raises(RuntimeError, match="no Scene, render, Cancelled"):
+        bpy.ops.kdcast.render_preview()
