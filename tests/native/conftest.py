@@ -13,6 +13,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 _common = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
                print_blob=True)
-settings.register_profile("ci", max_examples=25, **_common)
+settings.register_profile("ci", max_examples=50, **_common)
 settings.register_profile("long", max_examples=1000, **_common)
 settings.load_profile(os.environ.get("KDCAST_HYPOTHESIS_PROFILE", "ci"))

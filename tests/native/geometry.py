@@ -316,6 +316,18 @@ def rays_at_triangles(rng: np.random.Generator, mesh: Mesh, n: int, lower, upper
     return origins, d.astype(np.float32)
 
 
+def rays_from_triangles(rng: np.random.Generator, mesh: Mesh, n: int):
+    """Rays starting on random points of random triangles (hit at t = 0 when t_min = 0 allows it),
+    in random directions."""
+    corners = corners_of(mesh)
+    if len(corners) == 0:
+        return rng.uniform(0, 1, size=(n, 3)).astype(np.float32), random_directions(rng, n)
+    pick = corners[rng.integers(0, len(corners), size=n)]
+    w = rng.dirichlet(np.ones(3), size=n)
+    w[rng.random(n) < 0.2] = (1.0, 0.0, 0.0)  # some start exactly on a vertex
+    return np.einsum("nk,nkd->nd", w, pick).astype(np.float32), random_directions(rng, n)
+
+
 def axis_parallel_rays(rng: np.random.Generator, n: int, cells: int = 4, margin: float = 0.5):
     """Rays along +-x, +-y or +-z (the other components exactly 0 or -0) starting on grid
     coordinates, so they run inside candidate planes and through grid edges and vertices."""

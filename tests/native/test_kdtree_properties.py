@@ -38,12 +38,15 @@ def scenes(draw, max_rays=160):
     offset = np.array(draw(st.sampled_from([(0.0, 0.0, 0.0), (-0.5, -0.5, -0.5), (100.0, -3.0, 7.25)]))) * scale
 
     n = draw(st.integers(1, max_rays))
-    kinds = rng.integers(0, 3, size=n)
+    kinds = rng.integers(0, 5, size=n)
     o1, d1 = geometry.random_rays(rng, n, (0, 0, 0), (1, 1, 1))
     o2, d2 = geometry.rays_at_triangles(rng, (vertices, triangles), n, (0, 0, 0), (1, 1, 1))
     o3, d3 = geometry.axis_parallel_rays(rng, n)
-    origins = np.choose(kinds[:, None], [o1, o2, o3])
-    directions = np.choose(kinds[:, None], [d1, d2, d3])
+    o4, d4 = geometry.rays_from_triangles(rng, (vertices, triangles), n)
+    # Origins on grid planes (where splits of grid and planar soups lie), general directions.
+    o5, d5 = (rng.integers(0, 5, size=(n, 3)) / 4).astype(np.float32), geometry.random_directions(rng, n)
+    origins = np.choose(kinds[:, None], [o1, o2, o3, o4, o5])
+    directions = np.choose(kinds[:, None], [d1, d2, d3, d4, d5])
 
     # Same affine map for mesh and rays, so t means the same thing at every scale.
     vertices = (vertices.astype(np.float64) * scale + offset).astype(np.float32)
@@ -179,8 +182,10 @@ def test_goal_scene_matches_brute_force_and_reference():
     hits = tree.intersect(origins, directions)
     assert_same_closest_hits(hits, kdcast.BruteForce(*mesh).intersect(origins, directions),
                              mesh[0], mesh[1], origins, directions, 0.0, None)
-    ref = reference.Reference(*mesh, origins, directions)
-    problems = ref.closest_hit_violations(hits.t, hits.triangle, hits.u, hits.v)
+    # The float64 reference on every third ray keeps this test at a few seconds.
+    some = slice(0, None, 3)
+    ref = reference.Reference(*mesh, origins[some], directions[some])
+    problems = ref.closest_hit_violations(hits.t[some], hits.triangle[some], hits.u[some], hits.v[some])
     assert not problems, "\n".join(problems[:10])
 
 
@@ -198,3 +203,44 @@ def test_t_max_exactly_at_a_hit_counts_it():
     assert np.all(tree.occluded(origins[hit], directions[hit], t[hit]))
     starting_there = tree.intersect(origins[hit], directions[hit], t_min=t[hit], t_max=t[hit])
     np.testing.assert_array_equal(starting_there.t, t[hit])
+
+
+def test_ray_lying_in_a_split_plane_finds_the_nearest_hit():
+    """A ray inside a split plane (origin on it, that direction component +-0) must visit both
+    children over its whole length; the nearer hit is in the child visited second."""
+    corners = np.array([
+        [[0.75, 0.5, 0.75], [0.25, 0.75, 0.75], [0.25, 0.5, 1.0]],
+        [[0.5, 0.5, 0.5], [1.0, 0.0, 0.5], [0.0, 0.5, 1.0]],
+        [[0.18952538, 0.62904233, 0.34822407], [-0.21919581, 0.95823479, 0.16804478],
+         [-0.01987809, 1.04681981, 0.39876425]],
+        [[0.5, 0.5, 0.5], [0.5, 0.25, 0.75], [0.0, 0.5, 0.25]],     # has a vertex on the ray, at t = 0.5
+        [[0.25, 1.0, 0.25], [0.25, 0.75, 0.75], [0.0, 0.0, 0.25]]])  # crossed by the ray at t = 0.625
+    vertices, triangles = geometry.soup(corners)
+    origins = np.array([[-0.5, 0.5, 0.25]] * 2, np.float32)
+    directions = np.array([[1.0, -0.0, -0.0], [1.0, 0.0, 0.0]], np.float32)
+    brute = kdcast.BruteForce(vertices, triangles).intersect(origins, directions)
+    assert list(brute.triangle) == [3, 3] and list(brute.t) == [0.5, 0.5]
+    for params in ({}, dict(traversal_cost=1.0, intersection_cost=1.0, clip=False),
+                   dict(traversal_cost=1.0, intersection_cost=1.0)):
+        tree = kdcast.KdTree(vertices, triangles, **params)
+        hits = tree.intersect(origins, directions)
+        assert list(hits.t) == [0.5, 0.5], f"{params}: {hits.t} (triangles {hits.triangle})"
+
+
+@pytest.mark.parametrize("t_min", [-0.3, -1.0, -np.inf])
+def test_negative_t_min_is_answered_right_or_refused(t_min):
+    """A negative t_min asks for hits behind the origin too: either the tree finds them as the
+    linear list does, or it refuses the argument with a ValueError naming t_min."""
+    rng = np.random.default_rng(0)
+    mesh = geometry.random_soup(rng, 300)
+    origins, directions = geometry.random_rays(rng, 3000, (0, 0, 0), (1, 1, 1))
+    tree, brute = kdcast.KdTree(*mesh), kdcast.BruteForce(*mesh)
+    try:
+        hits = tree.intersect(origins, directions, t_min=t_min)
+    except ValueError as e:
+        assert "t_min" in str(e)
+        return
+    assert_same_closest_hits(hits, brute.intersect(origins, directions, t_min=t_min), *mesh, origins, directions,
+                             t_min, None)
+    np.testing.assert_array_equal(tree.occluded(origins, directions, np.inf, t_min=t_min),
+                                  brute.occluded(origins, directions, np.inf, t_min=t_min))
