@@ -107,7 +107,9 @@ def make_material(name):
     material.specular_intensity = max(specular)
     material.roughness = roughness
     # Renderers and exporters read the Principled BSDF first; keep it in step with the viewport colour.
-    material.use_nodes = True
+    # (Blender 5 always has the node tree and deprecates use_nodes; 3.x/4.x need it switched on.)
+    if material.node_tree is None:
+        material.use_nodes = True
     principled = next((n for n in material.node_tree.nodes if n.type == "BSDF_PRINCIPLED"), None)
     if principled is not None:
         principled.inputs["Base Color"].default_value = (*diffuse, 1.0)
@@ -232,14 +234,14 @@ def build_goal_scene(goal, scene=None):
     scene = scene or bpy.context.scene
     clear_scene(scene)
 
-    ring_major, ring_minor = 3.0, 0.45
+    ring_major, ring_minor = 3.0, 0.55
     objects = [
         link_mesh_object(scene, "Floor", floor_geometry(8.0), (0.0, 0.0, 0.0), smooth=False),
         link_mesh_object(scene, "Crate", cube_geometry(1.2), (3.6, 3.2, 0.6), smooth=False),
         link_mesh_object(scene, "Ring", torus_geometry(plan["Ring"], ring_major, ring_minor),
                          (0.0, 0.0, ring_minor), smooth=True),
         # The dense Core sits inside the Ring's hole: a teapot in a stadium.
-        link_mesh_object(scene, "Core", sphere_geometry(plan["Core"], 0.6), (0.0, 0.0, 0.6), smooth=True),
+        link_mesh_object(scene, "Core", sphere_geometry(plan["Core"], 0.45), (0.0, 0.0, 0.55), smooth=True),
         link_mesh_object(scene, "Ball", sphere_geometry(plan["Ball"], 1.1), (-4.4, 2.0, 1.1), smooth=True),
         link_mesh_object(scene, "Pillar", sphere_geometry(plan["Pillar"], 0.6, scale=(1.0, 1.0, 2.5)),
                          (4.6, -0.8, 1.5), smooth=True),
