@@ -235,30 +235,40 @@ bool triangle_intersects_box(const TriangleVertices& t, const BBox3d& box) {
 }
 
 bool triangle_intersects_sphere(const TriangleVertices& t, const Vec3d& center, double radius) {
-    // Closest point by Voronoi region: a corner, an edge, or the face.
+    // Closest point by Voronoi region: a corner, an edge, or the face. Every distance is compared
+    // multiplied out (no division), so a sphere exactly tangent to a triangle with simple
+    // coordinates is decided exactly.
     const Vec3d a(t.p0), b(t.p1), c(t.p2);
-    const Vec3d ab = b - a, ac = c - a, ap = center - a;
-    auto within = [&](const Vec3d& closest) {
-        const Vec3d d = center - closest;
-        return dot(d, d) <= radius * radius;
+    const double r2 = radius * radius;
+    auto corner_within = [&](const Vec3d& v) {
+        const Vec3d d = center - v;
+        return dot(d, d) <= r2;
     };
+    // Distance to the line through v along e, for a centre whose projection falls inside the edge.
+    auto edge_within = [&](const Vec3d& v, const Vec3d& e) {
+        const Vec3d d = center - v;
+        const double along = dot(d, e), ee = dot(e, e);
+        return dot(d, d) * ee - along * along <= r2 * ee;
+    };
+    const Vec3d ab = b - a, ac = c - a, ap = center - a;
     const double d1 = dot(ab, ap), d2 = dot(ac, ap);
-    if (d1 <= 0.0 && d2 <= 0.0) return within(a);
+    if (d1 <= 0.0 && d2 <= 0.0) return corner_within(a);
     const Vec3d bp = center - b;
     const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-    if (d3 >= 0.0 && d4 <= d3) return within(b);
+    if (d3 >= 0.0 && d4 <= d3) return corner_within(b);
     const double vc = d1 * d4 - d3 * d2;
-    if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) return within(a + ab * (d1 / (d1 - d3)));
+    if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) return edge_within(a, ab);
     const Vec3d cp = center - c;
     const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-    if (d6 >= 0.0 && d5 <= d6) return within(c);
+    if (d6 >= 0.0 && d5 <= d6) return corner_within(c);
     const double vb = d5 * d2 - d1 * d6;
-    if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) return within(a + ac * (d2 / (d2 - d6)));
+    if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) return edge_within(a, ac);
     const double va = d3 * d6 - d5 * d4;
-    if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0)
-        return within(b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))));
-    const double denom = 1.0 / (va + vb + vc);
-    return within(a + ab * (vb * denom) + ac * (vc * denom));
+    if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0) return edge_within(b, c - b);
+    // Over the face: the distance to its plane.
+    const Vec3d n = cross(ab, ac);
+    const double height = dot(n, ap);
+    return height * height <= r2 * dot(n, n);
 }
 
 std::vector<std::int32_t> collide_triangles(const KdTree& accel, const std::vector<TriangleVertices>& query,
