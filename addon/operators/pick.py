@@ -18,6 +18,13 @@ PICK_OVERLAY = "kdcast Picked Triangle"
 PICK_COLOR = (1.0, 0.55, 0.0, 1.0)
 
 
+def _selection_layer_writable(mesh, name):
+    # bpy 5.0.1's from_pydata() leaves ".select_edge" typed INT32_2D, and writing selection
+    # into it crashes Blender: leave such a layer alone (the face is still selected).
+    attribute = mesh.attributes.get(name) if hasattr(mesh, "attributes") else None
+    return attribute is None or attribute.data_type == "BOOLEAN"
+
+
 def select_polygon(obj, polygon):
     """Make ``polygon`` the only selected (and active) face of the mesh object ``obj``."""
     mesh = obj.data
@@ -39,9 +46,11 @@ def select_polygon(obj, polygon):
     edge_vertices = np.empty(len(mesh.edges) * 2, np.int32)
     mesh.edges.foreach_get("vertices", edge_vertices)
     edge_select = vertex_select[edge_vertices.reshape(-1, 2)].all(axis=1)
-    mesh.polygons.foreach_set("select", polygon_select)
-    mesh.vertices.foreach_set("select", vertex_select)
-    mesh.edges.foreach_set("select", edge_select)
+    for items, layer, flags in ((mesh.polygons, ".select_poly", polygon_select),
+                                (mesh.vertices, ".select_vert", vertex_select),
+                                (mesh.edges, ".select_edge", edge_select)):
+        if _selection_layer_writable(mesh, layer):
+            items.foreach_set("select", flags)
     mesh.polygons.active = polygon
     mesh.update()
 

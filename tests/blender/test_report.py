@@ -1,0 +1,66 @@
+"""Report: the Text datablock, JSON and Markdown hold the session's numbers and code locations."""
+
+import json
+
+import bpy
+import pytest
+
+import scenes
+from conftest import require_feature
+
+REQUIRED = ("blender_version", "triangles", "nodes", "leaves", "min_depth", "max_depth",
+            "build_seconds", "pixels", "fps_kdtree", "fps_brute", "shading", "threads",
+            "sweep_steps")
+
+
+def test_report_after_build_and_both_renders(addon, kdcast, tmp_path):
+    require_feature(addon, "render")
+    scenes.the_scene()
+    settings = bpy.context.scene.kdcast
+    settings.resolution_x, settings.resolution_y, settings.shading = 40, 30, "SHADOWS"
+    bpy.ops.kdcast.render_preview()
+    settings.accelerator = "BRUTE"
+    bpy.ops.kdcast.render_preview()
+    json_path, md_path = tmp_path / "out" / "report.json", tmp_path / "report.md"
+    assert bpy.ops.kdcast.write_report(json_path=str(json_path),
+                                       markdown_path=str(md_path)) == {"FINISHED"}
+    report = json.loads(json_path.read_text())
+    assert set(REQUIRED) <= set(report)
+    state = addon.session.state()
+    for key in ("triangles", "nodes", "leaves", "min_depth", "max_depth", "build_seconds"):
+        assert report[key] == state.stats[key]
+    assert report["blender_version"] == bpy.app.version_string
+    assert report["pixels"] == 1200 and report["shading"] == "shadows"
+    assert report["fps_kdtree"] == pytest.approx(state.fps_kdtree)
+    assert report["fps_brute"] == pytest.approx(state.fps_brute)
+    steps = kdcast.sweep_steps()
+    assert report["sweep_steps"] == {
+        name: {"file": f, "first_line": a, "last_line": b} for name, (f, a, b) in steps.items()}
+    markdown = md_path.read_text()
+    assert bpy.data.texts["kdcast Report"].as_string().strip() == markdown.strip()
+    assert "| triangles | {} |".format(report["triangles"]) in markdown
+    for name, (path, first, last) in steps.items():
+        assert "| {} | `{}` | {}–{} |".format(name, path, first, last) in markdown
+
+
+def test_report_builds_the_tree_when_missing(addon, kdcast):
+    scenes.cube()
+    assert bpy.ops.kdcast.write_report() == {"FINISHED"}
+    report = addon.report.build_report(bpy.context)
+    assert report["triangles"] == 12 and report["fps_kdtree"] is None
+    assert "kdcast Report" in bpy.data.texts
+
+
+def test_empty_scene_still_writes_a_report(addon, tmp_path):
+    path = tmp_path / "empty.json"
+    assert bpy.ops.kdcast.write_report(json_path=str(path)) == {"FINISHED"}
+    report = json.loads(path.read_text())
+    assert report["triangles"] is None and report["fps_kdtree"] is None
+    assert "kdcast Report" in bpy.data.texts
+
+
+def test_unwritable_path_is_a_clear_error(addon, tmp_path):
+    scenes.cube()
+    (tmp_path / "taken").mkdir()
+    with pytest.raises(RuntimeError, match="Cannot write the report"):
+        bpy.ops.kdcast.write_report(json_path=str(tmp_path / "taken"))
