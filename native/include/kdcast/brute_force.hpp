@@ -13,14 +13,16 @@ public:
 
     const Mesh& mesh() const { return mesh_; }
 
-    bool intersect(const Ray& ray, Hit& hit) const {
-        const RayShear rs(ray);
-        float tmax = ray.tmax;
+    template <class Test = WatertightTest>
+    bool intersect(const RayT<typename Test::Real>& ray, HitT<typename Test::Real>& hit) const {
+        using Real = typename Test::Real;
+        const Test test(ray);
+        Real tmax = ray.tmax;
         bool found = false;
         for (std::size_t i = 0; i < mesh_.size(); ++i) {
             if (mesh_.degenerate(i)) continue;
-            float t, u, v;
-            if (intersect_watertight(rs, mesh_.corners(i), ray.tmin, tmax, t, u, v) && (!found || t < hit.t)) {
+            Real t, u, v;
+            if (test(mesh_.corners(i), ray.tmin, tmax, t, u, v) && (!found || t < hit.t)) {
                 hit.t = t; hit.u = u; hit.v = v; hit.triangle = std::int32_t(i);
                 tmax = t;
                 found = true;
@@ -29,12 +31,14 @@ public:
         return found;
     }
 
-    bool occluded(const Ray& ray) const {
-        const RayShear rs(ray);
+    template <class Test = WatertightTest>
+    bool occluded(const RayT<typename Test::Real>& ray) const {
+        using Real = typename Test::Real;
+        const Test test(ray);
         for (std::size_t i = 0; i < mesh_.size(); ++i) {
             if (mesh_.degenerate(i)) continue;
-            float t, u, v;
-            if (intersect_watertight(rs, mesh_.corners(i), ray.tmin, ray.tmax, t, u, v)) return true;
+            Real t, u, v;
+            if (test(mesh_.corners(i), ray.tmin, ray.tmax, t, u, v)) return true;
         }
         return false;
     }

@@ -75,8 +75,16 @@ public:
     KdTreeStats& stats() { return stats_; }
     const KdTreeStats& stats() const { return stats_; }
 
-    bool intersect(const Ray& ray, Hit& hit) const { return traverse<false>(ray, &hit); }
-    bool occluded(const Ray& ray) const { return traverse<true>(ray, nullptr); }
+    // Closest hit / any hit. `Test` picks the ray–triangle test (triangle.hpp); its Real type
+    // decides the precision of the ray and of the hit.
+    template <class Test = WatertightTest>
+    bool intersect(const RayT<typename Test::Real>& ray, HitT<typename Test::Real>& hit) const {
+        return traverse<false, Test>(ray, &hit);
+    }
+    template <class Test = WatertightTest>
+    bool occluded(const RayT<typename Test::Real>& ray) const {
+        return traverse<true, Test>(ray, nullptr);
+    }
 
     std::size_t memory_bytes() const {
         return mesh_.memory_bytes() + nodes_.capacity() * sizeof(KdNode) + refs_.capacity() * sizeof(std::uint32_t);
@@ -104,38 +112,44 @@ public:
 
 private:
     // Slab test against the root box: the segment [t0, t1] of the ray inside it.
-    bool clip_to_bounds(const Ray& ray, const Vec3f& inv_dir, float& t0, float& t1) const {
+    template <class Real>
+    bool clip_to_bounds(const RayT<Real>& ray, const Vec3<Real>& inv_dir, Real& t0, Real& t1) const {
         t0 = ray.tmin;
         t1 = ray.tmax;
         for (int a = 0; a < 3; ++a) {
-            float tn = (bounds_.lower[a] - ray.origin[a]) * inv_dir[a];
-            float tf = (bounds_.upper[a] - ray.origin[a]) * inv_dir[a];
+            Real tn = (Real(bounds_.lower[a]) - ray.origin[a]) * inv_dir[a];
+            Real tf = (Real(bounds_.upper[a]) - ray.origin[a]) * inv_dir[a];
             if (tn > tf) std::swap(tn, tf);
             // NaN from 0 * inf (origin on a slab face of an axis-parallel ray) keeps the old value.
             if (tn > t0) t0 = tn;
             if (tf < t1) t1 = tf;
         }
         // Widen a little: the slab test rounds, and a hit on the root box's face must survive.
-        const float slack = 1e-6f * std::max(std::abs(t0), std::abs(t1));
+        const Real slack = relative_slack<Real>() * std::max(std::abs(t0), std::abs(t1));
         t0 = std::max(ray.tmin, t0 - slack);
         t1 = std::min(ray.tmax, t1 + slack);
         return t0 <= t1;
     }
 
-    template <bool AnyHit>
-    bool traverse(const Ray& ray, Hit* hit) const {
+    // Interval widening that covers the rounding of one ray–plane distance in Real.
+    template <class Real>
+    static constexpr Real relative_slack() { return sizeof(Real) == sizeof(float) ? Real(1e-6) : Real(1e-12); }
+
+    template <bool AnyHit, class Test>
+    bool traverse(const RayT<typename Test::Real>& ray, HitT<typename Test::Real>* hit) const {
+        using Real = typename Test::Real;
         if (nodes_.empty()) return false;
-        const Vec3f inv_dir(1.0f / ray.direction.x, 1.0f / ray.direction.y, 1.0f / ray.direction.z);
-        float t_enter, t_exit;
+        const Vec3<Real> inv_dir(Real(1) / ray.direction.x, Real(1) / ray.direction.y, Real(1) / ray.direction.z);
+        Real t_enter, t_exit;
         if (!clip_to_bounds(ray, inv_dir, t_enter, t_exit)) return false;
-        const RayShear rs(ray);
-        struct Todo { std::uint32_t node; float t0, t1; };
+        const Test test(ray);
+        struct Todo { std::uint32_t node; Real t0, t1; };
         Todo todo[max_supported_depth + 1];
         int todo_size = 0;
-        float closest = ray.tmax;
+        Real closest = ray.tmax;
         bool found = false;
         std::uint32_t node_index = 0;
-        float t0 = t_enter, t1 = t_exit;
+        Real t0 = t_enter, t1 = t_exit;
         for (;;) {
             // A hit closer than this node's entry makes the node useless. Skip it rather than stop:
             // a ray lying in a split plane pushes both children with the same interval, so the
@@ -144,21 +158,21 @@ private:
             const KdNode& node = nodes_[node_index];
             if (!skip && !node.is_leaf()) {
                 const int axis = node.split_axis();
-                const float split = node.split_position();
-                const float o = ray.origin[axis];
-                const float t_plane = (split - o) * inv_dir[axis];
+                const Real split = node.split_position();
+                const Real o = ray.origin[axis];
+                const Real t_plane = (split - o) * inv_dir[axis];
                 // `first` is the child the ray is in just before it reaches the plane.
-                const bool below_first = o < split || (o == split && ray.direction[axis] > 0.0f);
+                const bool below_first = o < split || (o == split && ray.direction[axis] > Real(0));
                 const std::uint32_t first = below_first ? node_index + 1 : node.above_child();
                 const std::uint32_t second = below_first ? node.above_child() : node_index + 1;
                 // t_plane is rounded; widening both sides by a relative sliver keeps a hit that
                 // lies exactly on the plane inside both children's intervals.
-                const float slack = 1e-6f * std::abs(t_plane);
+                const Real slack = relative_slack<Real>() * std::abs(t_plane);
                 if (std::isnan(t_plane)) {
                     // The ray runs inside the plane: triangles touching it may sit on either side.
                     todo[todo_size++] = {second, t0, t1};
                     node_index = first;
-                } else if (t_plane > t1 + slack || t_plane < 0.0f) {
+                } else if (t_plane > t1 + slack || t_plane < Real(0)) {
                     node_index = first;
                 } else if (t_plane < t0 - slack) {
                     node_index = second;
@@ -173,8 +187,8 @@ private:
             const std::uint32_t* refs = refs_.data() + node.first_ref();
             for (std::uint32_t i = 0; i < count; ++i) {
                 const std::uint32_t tri = refs[i];
-                float t, u, v;
-                if (intersect_watertight(rs, mesh_.corners(tri), ray.tmin, closest, t, u, v)) {
+                Real t, u, v;
+                if (test(mesh_.corners(tri), ray.tmin, closest, t, u, v)) {
                     if (AnyHit) return true;
                     if (!found || t < closest || (t == closest && std::int32_t(tri) < hit->triangle)) {
                         closest = t;

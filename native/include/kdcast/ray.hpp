@@ -7,18 +7,26 @@
 
 namespace kdcast {
 
-struct Ray {
-    Vec3f origin;
-    Vec3f direction;  // need not be normalised; t is measured in units of |direction|
-    float tmin = 0.0f;
-    float tmax = std::numeric_limits<float>::infinity();
+template <class Real>
+struct RayT {
+    Vec3<Real> origin;
+    Vec3<Real> direction;  // need not be normalised; t is measured in units of |direction|
+    Real tmin = Real(0);
+    Real tmax = std::numeric_limits<Real>::infinity();
 };
+using Ray = RayT<float>;
+// The exact path keeps the caller's float64 rays: a ray far from the origin loses whole units
+// when rounded to float32.
+using Ray64 = RayT<double>;
 
-struct Hit {
-    float t = std::numeric_limits<float>::infinity();
+template <class Real>
+struct HitT {
+    Real t = std::numeric_limits<Real>::infinity();
     std::int32_t triangle = -1;  // -1: no hit
-    float u = 0.0f, v = 0.0f;    // barycentrics: P = (1-u-v)*P0 + u*P1 + v*P2
+    Real u = Real(0), v = Real(0);  // barycentrics: P = (1-u-v)*P0 + u*P1 + v*P2
     bool found() const { return triangle >= 0; }
 };
+using Hit = HitT<float>;
+using Hit64 = HitT<double>;
 
 }  // namespace kdcast

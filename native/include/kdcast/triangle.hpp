@@ -17,55 +17,109 @@
 namespace kdcast {
 
 // Per-ray constants of the watertight test, computed once per ray, used for every triangle.
-struct RayShear {
-    Vec3f origin;
+template <class Real>
+struct RayShearT {
+    Vec3<Real> origin;
     int kx = 0, ky = 1, kz = 2;
-    float sx = 0, sy = 0, sz = 1;
+    Real sx = 0, sy = 0, sz = 1;
 
-    explicit RayShear(const Ray& ray) : origin(ray.origin) {
-        Vec3f ad = abs(ray.direction);
+    explicit RayShearT(const RayT<Real>& ray) : origin(ray.origin) {
+        Vec3<Real> ad = abs(ray.direction);
         kz = max_axis(ad);
         kx = kz == 2 ? 0 : kz + 1;
         ky = kx == 2 ? 0 : kx + 1;
         // Keep the winding: a negative major component mirrors the projection.
-        if (ray.direction[kz] < 0.0f) std::swap(kx, ky);
+        if (ray.direction[kz] < Real(0)) std::swap(kx, ky);
         sx = ray.direction[kx] / ray.direction[kz];
         sy = ray.direction[ky] / ray.direction[kz];
-        sz = 1.0f / ray.direction[kz];
+        sz = Real(1) / ray.direction[kz];
     }
 };
+using RayShear = RayShearT<float>;
 
 // On a hit inside [tmin, tmax] (closed interval) writes t, u, v and returns true.
 // Degenerate (zero-area) triangles never hit: their determinant is exactly zero.
-inline bool intersect_watertight(const RayShear& rs, const TriangleVertices& tri, float tmin, float tmax,
-                                 float& t_out, float& u_out, float& v_out) {
-    const Vec3f a = tri.p0 - rs.origin, b = tri.p1 - rs.origin, c = tri.p2 - rs.origin;
-    const float ax = a[rs.kx] - rs.sx * a[rs.kz], ay = a[rs.ky] - rs.sy * a[rs.kz];
-    const float bx = b[rs.kx] - rs.sx * b[rs.kz], by = b[rs.ky] - rs.sy * b[rs.kz];
-    const float cx = c[rs.kx] - rs.sx * c[rs.kz], cy = c[rs.ky] - rs.sy * c[rs.kz];
-    float u = cx * by - cy * bx;
-    float v = ax * cy - ay * cx;
-    float w = bx * ay - by * ax;
+template <class Real>
+inline bool intersect_watertight(const RayShearT<Real>& rs, const TriangleVertices& tri, Real tmin, Real tmax,
+                                 Real& t_out, Real& u_out, Real& v_out) {
+    const Vec3<Real> a = Vec3<Real>(tri.p0) - rs.origin, b = Vec3<Real>(tri.p1) - rs.origin,
+                     c = Vec3<Real>(tri.p2) - rs.origin;
+    const Real ax = a[rs.kx] - rs.sx * a[rs.kz], ay = a[rs.ky] - rs.sy * a[rs.kz];
+    const Real bx = b[rs.kx] - rs.sx * b[rs.kz], by = b[rs.ky] - rs.sy * b[rs.kz];
+    const Real cx = c[rs.kx] - rs.sx * c[rs.kz], cy = c[rs.ky] - rs.sy * c[rs.kz];
+    Real u = cx * by - cy * bx;
+    Real v = ax * cy - ay * cx;
+    Real w = bx * ay - by * ax;
     // An exact zero means the ray passes through an edge: float rounding could give the two
     // triangles sharing it opposite signs, so redo the edge functions in double.
-    if (u == 0.0f || v == 0.0f || w == 0.0f) {
-        u = float(double(cx) * double(by) - double(cy) * double(bx));
-        v = float(double(ax) * double(cy) - double(ay) * double(cx));
-        w = float(double(bx) * double(ay) - double(by) * double(ax));
+    if (sizeof(Real) < sizeof(double) && (u == Real(0) || v == Real(0) || w == Real(0))) {
+        u = Real(double(cx) * double(by) - double(cy) * double(bx));
+        v = Real(double(ax) * double(cy) - double(ay) * double(cx));
+        w = Real(double(bx) * double(ay) - double(by) * double(ax));
     }
-    if ((u < 0.0f || v < 0.0f || w < 0.0f) && (u > 0.0f || v > 0.0f || w > 0.0f)) return false;
-    const float det = u + v + w;
-    if (det == 0.0f) return false;
-    const float az = rs.sz * a[rs.kz], bz = rs.sz * b[rs.kz], cz = rs.sz * c[rs.kz];
-    const float t_scaled = u * az + v * bz + w * cz;
-    const float inv_det = 1.0f / det;
-    const float t = t_scaled * inv_det;
+    if ((u < Real(0) || v < Real(0) || w < Real(0)) && (u > Real(0) || v > Real(0) || w > Real(0))) return false;
+    const Real det = u + v + w;
+    if (det == Real(0)) return false;
+    const Real az = rs.sz * a[rs.kz], bz = rs.sz * b[rs.kz], cz = rs.sz * c[rs.kz];
+    const Real t_scaled = u * az + v * bz + w * cz;
+    const Real inv_det = Real(1) / det;
+    const Real t = t_scaled * inv_det;
     if (!(t >= tmin && t <= tmax)) return false;
     t_out = t;
     u_out = v * inv_det;  // weight of p1
     v_out = w * inv_det;  // weight of p2
     return true;
 }
+
+// The three ray–triangle tests a query can use. Each is a small policy: constructed once per ray,
+// then called for every candidate triangle.
+//
+// Watertight: the default (Woop et al. 2013 in float, exact zeros redone in double).
+struct WatertightTest {
+    using Real = float;
+    RayShearT<float> shear;
+    explicit WatertightTest(const Ray& ray) : shear(ray) {}
+    bool operator()(const TriangleVertices& tri, float tmin, float tmax, float& t, float& u, float& v) const {
+        return intersect_watertight(shear, tri, tmin, tmax, t, u, v);
+    }
+};
+
+// Fast: Möller–Trumbore 1997 in float. Fewer operations, but a ray through a shared edge can
+// slip between the two triangles (each rejects it by rounding): not watertight.
+struct MollerTrumboreTest {
+    using Real = float;
+    Vec3f origin, direction;
+    explicit MollerTrumboreTest(const Ray& ray) : origin(ray.origin), direction(ray.direction) {}
+    bool operator()(const TriangleVertices& tri, float tmin, float tmax, float& t_out, float& u_out,
+                    float& v_out) const {
+        const Vec3f e1 = tri.p1 - tri.p0, e2 = tri.p2 - tri.p0;
+        const Vec3f pvec = cross(direction, e2);
+        const float det = dot(e1, pvec);
+        if (det == 0.0f) return false;
+        const float inv_det = 1.0f / det;
+        const Vec3f tvec = origin - tri.p0;
+        const float u = dot(tvec, pvec) * inv_det;
+        if (!(u >= 0.0f && u <= 1.0f)) return false;
+        const Vec3f qvec = cross(tvec, e1);
+        const float v = dot(direction, qvec) * inv_det;
+        if (!(v >= 0.0f && u + v <= 1.0f)) return false;
+        const float t = dot(e2, qvec) * inv_det;
+        if (!(t >= tmin && t <= tmax)) return false;
+        t_out = t; u_out = u; v_out = v;
+        return true;
+    }
+};
+
+// Exact: the watertight test in double precision on float64 rays. Float vertices are exact in
+// double, so only the shear and the products round, at 2^-53 instead of 2^-24.
+struct Float64Test {
+    using Real = double;
+    RayShearT<double> shear;
+    explicit Float64Test(const Ray64& ray) : shear(ray) {}
+    bool operator()(const TriangleVertices& tri, double tmin, double tmax, double& t, double& u, double& v) const {
+        return intersect_watertight(shear, tri, tmin, tmax, t, u, v);
+    }
+};
 
 // Sutherland–Hodgman clip of a triangle against an axis-aligned box, in double precision.
 // Returns the bounds of the clipped polygon; an empty box when nothing of the triangle is inside.

@@ -120,16 +120,16 @@ inline Mesh mesh_from_arrays(const py::handle& vertices, const py::handle& trian
 }
 
 // Per-ray interval bound: a scalar (broadcast) or an (R,) array. NaN is rejected.
-inline std::vector<float> ray_bounds(const py::handle& obj, std::size_t count, const char* name, float fallback) {
-    std::vector<float> out(count, fallback);
+inline std::vector<double> ray_bounds(const py::handle& obj, std::size_t count, const char* name, double fallback) {
+    std::vector<double> out(count, fallback);
     if (obj.is_none()) return out;
     py::array a = as_array(obj, name);
     require_kind(a, name, "fiu", "floating-point");
     auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
     if (d.ndim() == 0 || (d.ndim() == 1 && d.shape(0) == 1)) {
-        std::fill(out.begin(), out.end(), float(d.data()[0]));
+        std::fill(out.begin(), out.end(), d.data()[0]);
     } else if (d.ndim() == 1 && std::size_t(d.shape(0)) == count) {
-        for (std::size_t i = 0; i < count; ++i) out[i] = float(d.data()[i]);
+        std::copy(d.data(), d.data() + count, out.begin());
     } else {
         throw py::value_error(std::string(name) + " must be a scalar or have shape (" + std::to_string(count) +
                               ",), got " + shape_string(d));
@@ -141,8 +141,8 @@ inline std::vector<float> ray_bounds(const py::handle& obj, std::size_t count, c
 
 // origins and directions (R, 3), finite, no zero-length direction; t_min/t_max scalar or (R,).
 // One pass straight from the numpy buffers into rays: ray batches are large and this runs per query.
-template <class T>
-void fill_rays(const py::array& origins, const py::array& directions, std::vector<Ray>& rays) {
+template <class T, class Real>
+void fill_rays(const py::array& origins, const py::array& directions, std::vector<RayT<Real>>& rays) {
     auto o = py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(origins);
     auto d = py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(directions);
     const T* po = o.data();
@@ -160,15 +160,16 @@ void fill_rays(const py::array& origins, const py::array& directions, std::vecto
             for (int k = 0; k < 6; ++k)
                 if (!(std::abs(v[k]) <= limit)) bad_coordinate(k < 3 ? "origins" : "directions", py::ssize_t(i), v[k]);
         }
-        Ray& r = rays[i];
-        r.origin = Vec3f(float(v[0]), float(v[1]), float(v[2]));
-        r.direction = Vec3f(float(v[3]), float(v[4]), float(v[5]));
-        if (r.direction.x == 0.0f && r.direction.y == 0.0f && r.direction.z == 0.0f)
+        RayT<Real>& r = rays[i];
+        r.origin = Vec3<Real>(Real(v[0]), Real(v[1]), Real(v[2]));
+        r.direction = Vec3<Real>(Real(v[3]), Real(v[4]), Real(v[5]));
+        if (r.direction.x == Real(0) && r.direction.y == Real(0) && r.direction.z == Real(0))
             throw py::value_error("directions[" + std::to_string(i) + "] has zero length");
     }
 }
 
-inline std::vector<Ray> rays_from_arrays(const py::handle& origins, const py::handle& directions,
+template <class Real = float>
+std::vector<RayT<Real>> rays_from_arrays(const py::handle& origins, const py::handle& directions,
                                          const py::handle& t_min, const py::handle& t_max) {
     py::array o = as_array(origins, "origins"), d = as_array(directions, "directions");
     require_kind(o, "origins", "fiu", "floating-point");
@@ -179,16 +180,16 @@ inline std::vector<Ray> rays_from_arrays(const py::handle& origins, const py::ha
         throw py::value_error("origins and directions must have the same number of rows, got " +
                               std::to_string(o.shape(0)) + " and " + std::to_string(d.shape(0)));
     const std::size_t n = std::size_t(o.shape(0));
-    std::vector<Ray> rays(n);
+    std::vector<RayT<Real>> rays(n);
     const bool both_f32 = o.dtype().is(py::dtype::of<float>()) && d.dtype().is(py::dtype::of<float>());
     if (both_f32) fill_rays<float>(o, d, rays);
     else fill_rays<double>(o, d, rays);
-    const std::vector<float> lo = ray_bounds(t_min, n, "t_min", 0.0f);
-    const std::vector<float> hi = ray_bounds(t_max, n, "t_max", std::numeric_limits<float>::infinity());
+    const std::vector<double> lo = ray_bounds(t_min, n, "t_min", 0.0);
+    const std::vector<double> hi = ray_bounds(t_max, n, "t_max", std::numeric_limits<double>::infinity());
     for (std::size_t i = 0; i < n; ++i) {
         if (std::isinf(lo[i]) && lo[i] > 0) throw py::value_error("t_min[" + std::to_string(i) + "] is +inf");
-        rays[i].tmin = lo[i];
-        rays[i].tmax = hi[i];
+        rays[i].tmin = Real(lo[i]);
+        rays[i].tmax = Real(hi[i]);
     }
     return rays;
 }

@@ -25,11 +25,21 @@ struct Hits {
 // Rays per chunk handed to a worker: large enough to amortise the atomic, small enough to balance.
 constexpr std::size_t query_grain = 1024;
 
-template <class Accel>
-Hits intersect_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
-                     const py::handle& t_min, const py::handle& t_max, const py::handle& threads) {
-    const std::vector<Ray> rays = rays_from_arrays(origins, directions, t_min, t_max);
-    const int n_threads = threads_arg(threads);
+// Which ray–triangle test a query uses (triangle.hpp): the speed / accuracy knob of a query.
+enum class Intersector { watertight, fast, float64 };
+
+Intersector intersector_arg(const std::string& name) {
+    if (name == "watertight") return Intersector::watertight;
+    if (name == "fast") return Intersector::fast;
+    if (name == "float64") return Intersector::float64;
+    throw py::value_error("intersector must be 'watertight', 'fast' or 'float64', got '" + name + "'");
+}
+
+template <class Test, class Accel>
+Hits intersect_with(const Accel& accel, const py::handle& origins, const py::handle& directions,
+                    const py::handle& t_min, const py::handle& t_max, int n_threads) {
+    using Real = typename Test::Real;
+    const std::vector<RayT<Real>> rays = rays_from_arrays<Real>(origins, directions, t_min, t_max);
     const py::ssize_t n = py::ssize_t(rays.size());
     Hits out{py::array_t<float>(n), py::array_t<std::int32_t>(n), py::array_t<float>(n), py::array_t<float>(n)};
     float* t = out.t.mutable_data();
@@ -40,9 +50,9 @@ Hits intersect_batch(const Accel& accel, const py::handle& origins, const py::ha
         py::gil_scoped_release release;
         parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
             for (std::size_t i = b; i < e; ++i) {
-                Hit h;
-                accel.intersect(rays[i], h);
-                t[i] = h.t; tri[i] = h.triangle; u[i] = h.u; v[i] = h.v;
+                HitT<Real> h;
+                accel.template intersect<Test>(rays[i], h);
+                t[i] = float(h.t); tri[i] = h.triangle; u[i] = float(h.u); v[i] = float(h.v);
             }
         });
     }
@@ -50,20 +60,44 @@ Hits intersect_batch(const Accel& accel, const py::handle& origins, const py::ha
 }
 
 template <class Accel>
-py::array_t<bool> occluded_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
-                                 const py::handle& t_max, const py::handle& t_min, const py::handle& threads) {
-    if (t_max.is_none()) throw py::type_error("occluded() needs t_max (a scalar or one value per ray)");
-    const std::vector<Ray> rays = rays_from_arrays(origins, directions, t_min, t_max);
+Hits intersect_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
+                     const py::handle& t_min, const py::handle& t_max, const py::handle& threads,
+                     const std::string& intersector) {
     const int n_threads = threads_arg(threads);
+    switch (intersector_arg(intersector)) {
+        case Intersector::fast: return intersect_with<MollerTrumboreTest>(accel, origins, directions, t_min, t_max, n_threads);
+        case Intersector::float64: return intersect_with<Float64Test>(accel, origins, directions, t_min, t_max, n_threads);
+        default: return intersect_with<WatertightTest>(accel, origins, directions, t_min, t_max, n_threads);
+    }
+}
+
+template <class Test, class Accel>
+py::array_t<bool> occluded_with(const Accel& accel, const py::handle& origins, const py::handle& directions,
+                                const py::handle& t_max, const py::handle& t_min, int n_threads) {
+    using Real = typename Test::Real;
+    const std::vector<RayT<Real>> rays = rays_from_arrays<Real>(origins, directions, t_min, t_max);
     py::array_t<bool> out(py::ssize_t(rays.size()));
     bool* o = out.mutable_data();
     {
         py::gil_scoped_release release;
         parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
-            for (std::size_t i = b; i < e; ++i) o[i] = accel.occluded(rays[i]);
+            for (std::size_t i = b; i < e; ++i) o[i] = accel.template occluded<Test>(rays[i]);
         });
     }
     return out;
+}
+
+template <class Accel>
+py::array_t<bool> occluded_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
+                                 const py::handle& t_max, const py::handle& t_min, const py::handle& threads,
+                                 const std::string& intersector) {
+    if (t_max.is_none()) throw py::type_error("occluded() needs t_max (a scalar or one value per ray)");
+    const int n_threads = threads_arg(threads);
+    switch (intersector_arg(intersector)) {
+        case Intersector::fast: return occluded_with<MollerTrumboreTest>(accel, origins, directions, t_max, t_min, n_threads);
+        case Intersector::float64: return occluded_with<Float64Test>(accel, origins, directions, t_max, t_min, n_threads);
+        default: return occluded_with<WatertightTest>(accel, origins, directions, t_max, t_min, n_threads);
+    }
 }
 
 SweepConfig make_config(double traversal_cost, double intersection_cost, double empty_bonus,
@@ -227,9 +261,11 @@ void bind_core(py::module_& m) {
         })
         .def("intersect", &intersect_batch<KdTree>, py::arg("origins"), py::arg("directions"),
              py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none(),
-             "Closest hit of each ray with t in [t_min, t_max].")
+             py::arg("intersector") = "watertight",
+             "Closest hit of each ray with t in [t_min, t_max]. intersector: 'watertight' (default),\n"
+             "'fast' (Moller-Trumbore, not watertight) or 'float64' (watertight in double on float64 rays).")
         .def("occluded", &occluded_batch<KdTree>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
-             py::arg("t_min") = 0.0, py::arg("threads") = py::none(),
+             py::arg("t_min") = 0.0, py::arg("threads") = py::none(), py::arg("intersector") = "watertight",
              "Whether anything is hit with t in [t_min, t_max] (any hit, early exit).")
         .def("boxes", &boxes, "(lower, upper, depth) of every node, parents before children.")
         .def("leaf_triangles", &leaf_triangles, "Per node in boxes() order: a leaf's triangle indices, None for interior nodes.")
@@ -253,9 +289,10 @@ void bind_core(py::module_& m) {
             return d;
         })
         .def("intersect", &intersect_batch<BruteForce>, py::arg("origins"), py::arg("directions"),
-             py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none())
+             py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none(),
+             py::arg("intersector") = "watertight")
         .def("occluded", &occluded_batch<BruteForce>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
-             py::arg("t_min") = 0.0, py::arg("threads") = py::none())
+             py::arg("t_min") = 0.0, py::arg("threads") = py::none(), py::arg("intersector") = "watertight")
         .def("__repr__", [](const BruteForce& b) { return "<kdcast.BruteForce " + std::to_string(b.mesh().size()) + " triangles>"; });
 
     m.def("sweep_trace", &sweep_trace, py::arg("vertices"), py::arg("triangles"), py::arg("voxel_lower"),
