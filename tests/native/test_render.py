@@ -8,6 +8,7 @@ Pixels whose ray passes within rounding distance of a triangle edge may go eithe
 and are left out of the comparison (they are few, and counted).
 """
 import math
+import threading
 
 import numpy as np
 import pytest
@@ -455,14 +456,22 @@ def test_threads_give_the_same_image():
 
 
 def test_progress_reports_increasing_fractions_ending_at_one():
-    v, t = uv_sphere(64, 32)
-    scene, tree = kdcast.Scene(v, t), kdcast.KdTree(v, t)
-    cam = camera((0, -4, 1), (0, 0, 0), 320, 240)
-    calls = []
-    image = render(scene, tree, cam, 320, 240, (2, -2, 3), shadows=True, progress=calls.append, threads=1)
-    assert calls and calls[-1] == 1.0
+    v, t = uv_sphere(32, 16)
+    # Brute force keeps the frame long enough (~0.1-1 s) for several 40 ms polls.
+    scene, brute = kdcast.Scene(v, t), kdcast.BruteForce(v, t)
+    cam = camera((0, -4, 1), (0, 0, 0), 200, 150)
+    calls, callers = [], set()
+
+    def record(fraction):
+        calls.append(fraction)
+        callers.add(threading.get_ident())
+
+    image = render(scene, brute, cam, 200, 150, (2, -2, 3), shadows=True, progress=record, threads=2)
+    assert len(calls) >= 2 and calls[-1] == 1.0
     assert all(0.0 <= a <= b <= 1.0 for a, b in zip(calls, calls[1:]))
-    np.testing.assert_array_equal(image, render(scene, tree, cam, 320, 240, (2, -2, 3), shadows=True))
+    assert callers == {threading.get_ident()}  # always called on the calling thread
+    same = render(scene, kdcast.KdTree(v, t), cam, 200, 150, (2, -2, 3), shadows=True)
+    assert np.abs(image - same).max() <= 1e-6
 
 
 def test_progress_returning_false_cancels():

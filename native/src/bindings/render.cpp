@@ -27,7 +27,12 @@ std::string type_name(const py::handle& obj) { return std::string(py::str(py::ty
 long long integer_arg(const py::handle& obj, const char* name) {
     if (PyBool_Check(obj.ptr()) || !PyIndex_Check(obj.ptr()))
         throw py::type_error(std::string(name) + " must be an integer, got " + type_name(obj));
-    return obj.cast<long long>();
+    const auto index = py::reinterpret_steal<py::object>(PyNumber_Index(obj.ptr()));
+    if (!index) throw py::error_already_set();
+    int overflow = 0;
+    const long long value = PyLong_AsLongLongAndOverflow(index.ptr(), &overflow);
+    if (overflow != 0) throw py::value_error(std::string(name) + " is out of range");
+    return value;
 }
 
 Mat4 matrix_arg(const py::handle& obj, const char* name) {
