@@ -124,7 +124,7 @@ class _MeshArrays:
     polygon_count: int
 
 
-def _mesh_arrays(mesh, want_normals):
+def _mesh_arrays(mesh, want_normals, slot_count):
     vertex_count = len(mesh.vertices)
     positions = np.empty(vertex_count * 3, np.float32)
     mesh.vertices.foreach_get("co", positions)
@@ -135,20 +135,34 @@ def _mesh_arrays(mesh, want_normals):
     triangles = np.empty(triangle_count * 3, np.int32)
     loop_triangles.foreach_get("vertices", triangles)
     polygons = np.empty(triangle_count, np.int32)
-    loop_triangles.foreach_get("polygon_index", polygons)
+    if hasattr(mesh, "loop_triangle_polygons"):  # Blender 4.0+: a plain array, far faster
+        mesh.loop_triangle_polygons.foreach_get("value", polygons)
+    else:
+        loop_triangles.foreach_get("polygon_index", polygons)
     polygon_count = len(mesh.polygons)
-    polygon_material = np.empty(polygon_count, np.int32)
-    mesh.polygons.foreach_get("material_index", polygon_material)
+    material_slots = _triangle_material_slots(mesh, polygons, slot_count)
     normals = None
     if want_normals:
+        # MeshVertex.normal reads Blender's cached vertex normals (faster than vertex_normals).
         normals = np.empty(vertex_count * 3, np.float32)
-        if hasattr(mesh, "vertex_normals"):
-            mesh.vertex_normals.foreach_get("vector", normals)
-        else:
-            mesh.vertices.foreach_get("normal", normals)
+        mesh.vertices.foreach_get("normal", normals)
         normals = normals.reshape(-1, 3)
     return _MeshArrays(positions.reshape(-1, 3), triangles.reshape(-1, 3), polygons,
-                       polygon_material[polygons], normals, polygon_count)
+                       material_slots, normals, polygon_count)
+
+
+def _triangle_material_slots(mesh, polygons, slot_count):
+    """Material slot of each triangle (clamped to the slots that exist, as Blender renders)."""
+    if slot_count <= 1:  # one slot or none: every face uses it, no need to read the indices
+        return np.zeros(len(polygons), np.int32)
+    polygon_material = np.empty(len(mesh.polygons), np.int32)
+    attributes = getattr(mesh, "attributes", None)
+    attribute = attributes.get("material_index") if attributes is not None else None
+    if attribute is not None and attribute.domain == "FACE" and attribute.data_type == "INT":
+        attribute.data.foreach_get("value", polygon_material)
+    else:
+        mesh.polygons.foreach_get("material_index", polygon_material)
+    return np.clip(polygon_material[polygons], 0, slot_count - 1)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -331,7 +345,7 @@ def export_scene(depsgraph, *, smooth_normals=False, only=None):
             continue
         if only is not None and (instance.is_instance or obj.original.name not in only):
             continue
-        mesh_arrays, mesh = _instance_mesh(obj, mesh_cache, smooth_normals)
+        mesh_arrays, slot_materials = _instance_mesh(obj, mesh_cache, smooth_normals)
         if mesh_arrays is None or len(mesh_arrays.triangles) == 0:
             continue
         name = obj.original.name
@@ -344,11 +358,9 @@ def export_scene(depsgraph, *, smooth_normals=False, only=None):
             bad = int(np.flatnonzero(~np.isfinite(world).all(axis=1))[0])
             raise ExportError("Object '{}' has a non-finite (NaN or infinite) coordinate at vertex "
                               "{}: fix or hide the object".format(name, bad))
-        slot_entries = np.array([materials.entry(m, obj) for m in _slot_materials(obj, mesh)],
-                                np.int32)
-        slots = np.clip(mesh_arrays.material_slots, 0, len(slot_entries) - 1)
+        slot_entries = np.array([materials.entry(m, obj) for m in slot_materials], np.int32)
         chunks.append((world, mesh_arrays.triangles + vertex_offset, mesh_arrays.polygons,
-                       slot_entries[slots], normals))
+                       slot_entries[mesh_arrays.material_slots], normals))
         count = len(mesh_arrays.triangles)
         objects.append(ExportedObject(name, instancer, triangle_offset, count,
                                       mesh_arrays.polygon_count))
@@ -358,12 +370,14 @@ def export_scene(depsgraph, *, smooth_normals=False, only=None):
 
 
 def _instance_mesh(obj, cache, want_normals):
-    """Local mesh arrays of an evaluated object, shared between instances of one mesh."""
+    """(local mesh arrays, slot materials) of an evaluated object; meshes shared by several
+    instances are copied once."""
     if obj.type == "MESH" and obj.data is not None:
-        key = obj.data.as_pointer()
+        slots = _slot_materials(obj, obj.data)
+        key = (obj.data.as_pointer(), len(slots))
         if key not in cache:
-            cache[key] = _mesh_arrays(obj.data, want_normals)
-        return cache[key], obj.data
+            cache[key] = _mesh_arrays(obj.data, want_normals, len(slots))
+        return cache[key], slots
     # Curves, surfaces, text and metaballs: a temporary mesh, freed right after copying.
     try:
         mesh = obj.to_mesh()
@@ -372,7 +386,8 @@ def _instance_mesh(obj, cache, want_normals):
     try:
         if mesh is None:
             return None, None
-        return _mesh_arrays(mesh, want_normals), None
+        slots = _slot_materials(obj, mesh)
+        return _mesh_arrays(mesh, want_normals, len(slots)), slots
     finally:
         obj.to_mesh_clear()
 

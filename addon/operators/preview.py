@@ -132,6 +132,9 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
     def invoke(self, context, event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
+        if session.state().render_progress is not None:
+            self.report({"WARNING"}, "A kdcast preview is already rendering (Esc cancels it)")
+            return {"CANCELLED"}
         return reported(self, self._start, context)
 
     # -- synchronous (scripts, blender -b) --------------------------------------------------

@@ -97,3 +97,9 @@ def test_instance_selects_its_instancer(addon):
     pick = addon.session.state().last_pick
     assert pick["instancer"] == "Holder" and not pick["face_selected"]
     assert bpy.context.view_layer.objects.active == empty
+
+
+def test_invoke_with_a_ray_picks_headless(addon, stage):
+    assert bpy.ops.kdcast.select_triangle("INVOKE_DEFAULT", origin=(1.6, 1.4, 5.0),
+                                          direction=(0.0, 0.0, -1.0)) == {"FINISHED"}
+    assert addon.session.state().last_pick["object"] == "Block"

@@ -138,3 +138,10 @@ def test_missing_renderer_fails_clearly(addon, render_scene, monkeypatch):
     monkeypatch.setattr(addon.native, "_module", TreeOnly)
     with pytest.raises(RuntimeError, match="no Scene, render, Cancelled"):
         bpy.ops.kdcast.render_preview()
+
+
+def test_invoke_renders_synchronously_headless(addon, render_scene):
+    """INVOKE_DEFAULT (what a button does) must not start a modal render in `blender -b`."""
+    assert bpy.ops.kdcast.render_preview("INVOKE_DEFAULT") == {"FINISHED"}
+    assert addon.session.state().fps_kdtree > 0
+    assert addon.session.state().render_progress is None

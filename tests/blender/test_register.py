@@ -33,3 +33,10 @@ def test_unregister_removes_everything_and_register_restores(addon):
 
 def test_load_addon_is_idempotent(addon):
     assert addon_loader.load_addon() is addon
+
+
+def test_operators_that_change_data_push_undo_steps(addon):
+    # Undo itself needs a window's undo stack, which `blender -b` and the bpy wheel lack.
+    for name in ("KDCAST_OT_show_boxes", "KDCAST_OT_clear_boxes", "KDCAST_OT_select_triangle",
+                 "KDCAST_OT_detect_collisions", "KDCAST_OT_clear_collisions"):
+        assert "UNDO" in getattr(bpy.types, name).bl_options, name
