@@ -158,3 +158,38 @@ def test_empty_scene_exports_nothing(addon):
     scenes.camera()
     arrays = export(addon)
     assert arrays.triangle_count == 0 and arrays.vertices.shape == (0, 3)
+
+
+def geometry_nodes_cubes_on_grid(obj, size):
+    """Give ``obj`` a geometry-nodes modifier that instances a cube on each vertex of a 2x2 grid."""
+    group = bpy.data.node_groups.new("CubesOnGrid", "GeometryNodeTree")
+    if hasattr(group, "interface"):  # Blender 4.0+
+        group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    else:
+        group.outputs.new("NodeSocketGeometry", "Geometry")
+    nodes, links = group.nodes, group.links
+    grid = nodes.new("GeometryNodeMeshGrid")
+    grid.inputs["Vertices X"].default_value = 2
+    grid.inputs["Vertices Y"].default_value = 2
+    grid.inputs["Size X"].default_value = grid.inputs["Size Y"].default_value = 4.0
+    cube = nodes.new("GeometryNodeMeshCube")
+    cube.inputs["Size"].default_value = (size, size, size)
+    instance = nodes.new("GeometryNodeInstanceOnPoints")
+    output = nodes.new("NodeGroupOutput")
+    links.new(grid.outputs["Mesh"], instance.inputs["Points"])
+    links.new(cube.outputs["Mesh"], instance.inputs["Instance"])
+    links.new(instance.outputs["Instances"], output.inputs[0])
+    obj.modifiers.new("Cubes", "NODES").node_group = group
+
+
+def test_geometry_nodes_instances_are_exported(addon):
+    holder = scenes.mesh_object("Holder", [(0, 0, 0)], [], location=(10.0, 0.0, 0.0))
+    geometry_nodes_cubes_on_grid(holder, size=0.5)
+    arrays = export(addon)
+    assert arrays.triangle_count == 4 * 12
+    assert all(o.instancer == "Holder" for o in arrays.objects)
+    corners = arrays.vertices[arrays.triangles]
+    # Grid points at (+-2, +-2) around the holder; each cube spans 0.5.
+    np.testing.assert_allclose(corners[..., 0].min(), 10.0 - 2.25, atol=1e-5)
+    np.testing.assert_allclose(corners[..., 0].max(), 10.0 + 2.25, atol=1e-5)
+    np.testing.assert_allclose(np.ptp(corners[..., 2]), 0.5, atol=1e-5)
