@@ -68,12 +68,16 @@ def rss_bytes():
 
 
 def best_time(fn, repeat):
-    best, result = float("inf"), None
+    """(wall seconds, process CPU seconds) of the fastest of `repeat` runs, and its result.
+    With threads=1 the CPU time is the work itself, even when other jobs share the cores."""
+    best, best_cpu, result = float("inf"), float("inf"), None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         result = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, result
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if wall < best:
+            best, best_cpu = wall, cpu
+    return best, best_cpu, result
 
 
 def scenes(sizes, quick):
@@ -98,12 +102,14 @@ def run_scene(name, make_mesh, camera, args):
     record = {"scene": name, "triangles": n_tri, "build": {}, "queries": {}}
     tree = None
     for threads in THREADS:
+        tree = None  # free the previous tree so the RSS growth is this tree's
         rss_before = rss_bytes()
-        seconds, tree = best_time(lambda: kdcast.KdTree(vertices, triangles, threads=threads), repeat_build)
+        seconds, cpu, tree = best_time(lambda: kdcast.KdTree(vertices, triangles, threads=threads), repeat_build)
         rss_after = rss_bytes()
-        record["build"][str(threads)] = {"seconds": seconds, "stats_build_seconds": tree.stats["build_seconds"],
+        record["build"][str(threads)] = {"seconds": seconds, "cpu_seconds": cpu,
+                                         "stats_build_seconds": tree.stats["build_seconds"],
                                          "rss_growth_bytes": None if rss_before is None else rss_after - rss_before}
-        print(f"  build threads={threads}: {seconds:.3f} s", flush=True)
+        print(f"  build threads={threads}: {seconds:.3f} s wall, {cpu:.3f} s CPU", flush=True)
     stats = dict(tree.stats)
     record["stats"] = stats
     record["bytes_per_triangle"] = stats["memory_bytes"] / max(1, n_tri)
@@ -125,10 +131,13 @@ def run_scene(name, make_mesh, camera, args):
                     fn = lambda: tree.intersect(o, d, threads=threads)  # noqa: E731
                 else:
                     fn = lambda: tree.occluded(o, d, np.inf, threads=threads)  # noqa: E731
-                seconds, _ = best_time(fn, args.repeat)
+                seconds, cpu, _ = best_time(fn, args.repeat)
                 record["queries"][key][str(threads)] = len(o) / seconds / 1e6
+                if threads == 1:
+                    record["queries"][key]["1_per_cpu_second"] = len(o) / cpu / 1e6
             q = record["queries"][key]
-            print(f"  {key:18s} {q['1']:7.2f} Mrays/s (1 thread) {q['2']:7.2f} Mrays/s (2 threads)", flush=True)
+            print(f"  {key:18s} {q['1']:7.2f} Mrays/s (1 thread; {q['1_per_cpu_second']:.2f} per CPU s) "
+                  f"{q['2']:7.2f} Mrays/s (2 threads)", flush=True)
 
     if n_tri <= 10_000:
         # The linear list on a sample of the primary rays: what the kd-tree saves.
@@ -142,20 +151,24 @@ def run_scene(name, make_mesh, camera, args):
 
 def check_targets(records):
     by_size = lambda lo, hi: [r for r in records if r["scene"].startswith("goal") and lo <= r["triangles"] < hi]  # noqa: E731
-    measured = {}
+    measured, cpu_based = {}, {}
     r100k = by_size(50_000, 500_000)
     r1m = by_size(500_000, 10**9)
     if r100k:
         measured["build_100k_1thread_s"] = r100k[0]["build"]["1"]["seconds"]
+        cpu_based["build_100k_1thread_s"] = r100k[0]["build"]["1"]["cpu_seconds"]
         measured["closest_primary_100k_1thread_mrays"] = r100k[0]["queries"]["closest_primary"]["1"]
+        cpu_based["closest_primary_100k_1thread_mrays"] = r100k[0]["queries"]["closest_primary"]["1_per_cpu_second"]
     if r1m:
         measured["build_1m_1thread_s"] = r1m[0]["build"]["1"]["seconds"]
+        cpu_based["build_1m_1thread_s"] = r1m[0]["build"]["1"]["cpu_seconds"]
     measured["bytes_per_triangle_max"] = max(r["bytes_per_triangle"] for r in records)
     out = []
     for key, (what, op, limit) in TARGETS.items():
         value = measured.get(key)
         met = None if value is None else (value <= limit if op == "<=" else value >= limit)
-        out.append({"target": key, "description": what, "limit": f"{op} {limit}", "measured": value, "met": met})
+        out.append({"target": key, "description": what, "limit": f"{op} {limit}", "measured": value,
+                    "measured_from_cpu_time": cpu_based.get(key), "met": met})
     return out
 
 
@@ -180,11 +193,12 @@ def print_table(records, targets, info):
     for r in brute:
         b = r["queries"]["brute_closest_primary"]
         print(f"  brute force on {r['scene']}: closest hit primary {b['1']:.3f} / {b['2']:.3f} Mrays/s (1 / 2 threads)")
-    print("\ntargets (this machine, single thread unless stated):")
+    print("\ntargets (this machine, single thread unless stated; verdict from wall-clock time):")
     for t in targets:
         value = "not measured" if t["measured"] is None else f"{t['measured']:.3f}"
+        cpu = "" if t["measured_from_cpu_time"] is None else f"(from CPU time {t['measured_from_cpu_time']:.3f})"
         verdict = {True: "met", False: "MISSED", None: "-"}[t["met"]]
-        print(f"  {t['description']:55s} {t['limit']:>8s}  measured {value:>12s}  {verdict}")
+        print(f"  {t['description']:55s} {t['limit']:>8s}  measured {value:>12s} {cpu:26s} {verdict}")
 
 
 def main(argv=None):

@@ -68,8 +68,24 @@ class PairGeometry:
         with np.errstate(divide="ignore", invalid="ignore"):
             cosine = np.abs(det) / np.maximum(dir_len * normal_len, 1e-300)
         self.margin_tol = MARGIN_ULPS * FLOAT32_EPS * magnitude
-        self.t_tol = T_ULPS * FLOAT32_EPS * (magnitude / (dir_len * np.maximum(cosine, 1e-12)) + np.abs(
-            np.where(np.isfinite(self.t), self.t, 0.0)))
+        finite_t = np.abs(np.where(np.isfinite(self.t), self.t, 0.0))
+        self.t_tol = T_ULPS * FLOAT32_EPS * (magnitude / (dir_len * np.maximum(cosine, 1e-12)) + finite_t)
+        # The watertight test divides by u + v + w, edge functions of the corners projected along
+        # the ray. Rounding the projected corners (error ~ eps * distance) perturbs that sum by
+        # ~ eps * (2 L (|a_p| + |b_p| + |c_p|) + |a_p||b_p| + ...), which is no longer small next
+        # to the sum itself for slivers seen edge-on: their t is legitimately ill-conditioned.
+        unit = directions[:, None, :] / dir_len[..., None]
+        perp = [p - np.einsum("rfk,rfk->rf", p, np.broadcast_to(unit, p.shape))[..., None] * unit for p in (ao, bo, co)]
+        pa, pb, pc = (np.linalg.norm(p, axis=-1) for p in perp)
+        reach = np.maximum(np.maximum(np.linalg.norm(ao, axis=-1), np.linalg.norm(bo, axis=-1)),
+                           np.linalg.norm(co, axis=-1))
+        det_perp = np.abs(det) / dir_len
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kappa = (2.0 * reach * (pa + pb + pc) + pa * pb + pb * pc + pc * pa) / det_perp
+        kappa = np.where(det_perp > 0, kappa, 0.0)  # det == 0 pairs are never hits (margin -inf)
+        # t is that sum's weighted corner depths over the sum: its error scales with the corners'
+        # reach along the ray (t units), not with t, which cancels to ~0 for a ray starting on it.
+        self.t_tol = self.t_tol + 8.0 * FLOAT32_EPS * kappa * (finite_t + reach / dir_len)
 
 
 class Reference:

@@ -78,6 +78,7 @@ def assert_same_closest_hits(tree_hits, brute_hits, vertices, triangles, origins
     tree_tri, brute_tri = np.asarray(tree_hits.triangle), np.asarray(brute_hits.triangle)
     tree_t, brute_t = np.asarray(tree_hits.t), np.asarray(brute_hits.t)
     assert tree_tri.dtype == np.int32 and tree_t.dtype == np.float32
+    assert np.asarray(tree_hits.u).dtype == np.asarray(tree_hits.v).dtype == np.float32
     np.testing.assert_array_equal(tree_tri >= 0, brute_tri >= 0, err_msg="hit/miss differs")
     np.testing.assert_array_equal(tree_t, brute_t, err_msg="t differs")
     assert np.all(np.isinf(tree_t[tree_tri < 0])), "a miss must report t = inf"

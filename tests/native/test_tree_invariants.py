@@ -17,6 +17,8 @@ from test_kdtree_properties import BUILD_PARAMETERS, KIND_COUNTS
 
 def tree_structure(tree):
     lower, upper, depth = tree.boxes()
+    assert lower.dtype == upper.dtype == np.float32 and depth.dtype == np.int32
+    assert lower.shape == upper.shape == (len(depth), 3)
     lower, upper, depth = np.asarray(lower, np.float64), np.asarray(upper, np.float64), np.asarray(depth)
     n = len(depth)
     parent = np.full(n, -1)
