@@ -160,19 +160,28 @@ private:
                 const int axis = node.split_axis();
                 const Real split = node.split_position();
                 const Real o = ray.origin[axis];
+                const Real dir = ray.direction[axis];
+                const std::uint32_t below = node_index + 1, above = node.above_child();
+                if (dir == Real(0)) {
+                    // Parallel to the plane: the ray stays on its origin's side, or runs inside the
+                    // plane, where triangles touching it may sit on either side.
+                    if (o < split) node_index = below;
+                    else if (o > split) node_index = above;
+                    else {
+                        todo[todo_size++] = {above, t0, t1};
+                        node_index = below;
+                    }
+                    continue;
+                }
+                // `first` is the child the ray is in just before it reaches the plane. Deciding by
+                // direction, not by the origin's side, keeps negative t_min correct.
                 const Real t_plane = (split - o) * inv_dir[axis];
-                // `first` is the child the ray is in just before it reaches the plane.
-                const bool below_first = o < split || (o == split && ray.direction[axis] > Real(0));
-                const std::uint32_t first = below_first ? node_index + 1 : node.above_child();
-                const std::uint32_t second = below_first ? node.above_child() : node_index + 1;
+                const std::uint32_t first = dir > Real(0) ? below : above;
+                const std::uint32_t second = dir > Real(0) ? above : below;
                 // t_plane is rounded; widening both sides by a relative sliver keeps a hit that
                 // lies exactly on the plane inside both children's intervals.
                 const Real slack = relative_slack<Real>() * std::abs(t_plane);
-                if (std::isnan(t_plane)) {
-                    // The ray runs inside the plane: triangles touching it may sit on either side.
-                    todo[todo_size++] = {second, t0, t1};
-                    node_index = first;
-                } else if (t_plane > t1 + slack || t_plane < Real(0)) {
+                if (t_plane > t1 + slack) {
                     node_index = first;
                 } else if (t_plane < t0 - slack) {
                     node_index = second;

@@ -196,9 +196,14 @@ std::vector<RayT<Real>> rays_from_arrays(const py::handle& origins, const py::ha
 
 inline int threads_arg(const py::handle& threads) {
     if (threads.is_none()) return 0;
-    const int n = threads.cast<int>();
-    if (n < 1) throw py::value_error("threads must be >= 1 (or None for all cores), got " + std::to_string(n));
-    return n;
+    if (PyBool_Check(threads.ptr()) || !PyIndex_Check(threads.ptr()))
+        throw py::type_error("threads must be an int or None, got " + std::string(py::str(py::type::of(threads).attr("__name__"))));
+    int overflow = 0;
+    const long long n = PyLong_AsLongLongAndOverflow(py::reinterpret_steal<py::object>(PyNumber_Index(threads.ptr())).ptr(), &overflow);
+    if (overflow > 0 || n > 4096) throw py::value_error("threads must be at most 4096, got " + std::string(py::str(threads)));
+    if (overflow < 0 || n < 1)
+        throw py::value_error("threads must be >= 1 (or None for all cores), got " + std::string(py::str(threads)));
+    return int(n);
 }
 
 }  // namespace kdcast::bindings
