@@ -48,7 +48,15 @@ class KDCAST_PT_main(_KdtreePanel, bpy.types.Panel):
         layout.prop(settings, "threads")
 
 
-class KDCAST_PT_build_settings(_KdtreePanel, bpy.types.Panel):
+class _NeedsNative(_KdtreePanel):
+    """Sub-panels appear only when the native module loads (the main panel says why not)."""
+
+    @classmethod
+    def poll(cls, context):
+        return native.load() is not None
+
+
+class KDCAST_PT_build_settings(_NeedsNative, bpy.types.Panel):
     bl_label = "Build Settings"
     bl_parent_id = "KDCAST_PT_main"
     bl_options = {"DEFAULT_CLOSED"}
@@ -61,7 +69,7 @@ class KDCAST_PT_build_settings(_KdtreePanel, bpy.types.Panel):
             layout.prop(settings, name)
 
 
-class KDCAST_PT_preview(_KdtreePanel, bpy.types.Panel):
+class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):
     bl_label = "Ray-cast Preview"
     bl_parent_id = "KDCAST_PT_main"
 
@@ -94,7 +102,7 @@ class KDCAST_PT_preview(_KdtreePanel, bpy.types.Panel):
             col.label(text="Linear list: {} FPS".format(_fmt(state.fps_brute)))
 
 
-class KDCAST_PT_boxes(_KdtreePanel, bpy.types.Panel):
+class KDCAST_PT_boxes(_NeedsNative, bpy.types.Panel):
     bl_label = "Bounding Boxes"
     bl_parent_id = "KDCAST_PT_main"
     bl_options = {"DEFAULT_CLOSED"}
@@ -111,7 +119,7 @@ class KDCAST_PT_boxes(_KdtreePanel, bpy.types.Panel):
         row.operator("kdcast.clear_boxes", icon="X", text="Clear")
 
 
-class KDCAST_PT_interact(_KdtreePanel, bpy.types.Panel):
+class KDCAST_PT_interact(_NeedsNative, bpy.types.Panel):
     bl_label = "Pick and Collide"
     bl_parent_id = "KDCAST_PT_main"
 
@@ -136,7 +144,7 @@ class KDCAST_PT_interact(_KdtreePanel, bpy.types.Panel):
                 layout.label(text=collide.summary(hit))
 
 
-class KDCAST_PT_report(_KdtreePanel, bpy.types.Panel):
+class KDCAST_PT_report(_NeedsNative, bpy.types.Panel):
     bl_label = "Report"
     bl_parent_id = "KDCAST_PT_main"
     bl_options = {"DEFAULT_CLOSED"}
