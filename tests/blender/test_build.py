@@ -50,3 +50,10 @@ def test_nothing_to_build_is_a_clear_error(addon, setup):
     with pytest.raises(RuntimeError, match="no visible mesh triangles"):
         bpy.ops.kdcast.build_tree()
     assert addon.session.state().tree is None
+
+
+def test_nan_vertex_is_reported_with_the_object_name(addon):
+    broken = scenes.cube("Broken")
+    broken.data.vertices[2].co.z = float("nan")
+    with pytest.raises(RuntimeError, match="Object 'Broken' has a non-finite"):
+        bpy.ops.kdcast.build_tree()
