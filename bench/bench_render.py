@@ -175,12 +175,14 @@ def camera_rays(cam, region):
 
 def time_intersect(tree, rays, threads, repeat):
     """Best wall seconds of tree.intersect on the frame's primary rays alone: the core's share."""
-    best = float("inf")
+    best, best_cpu = float("inf"), float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         tree.intersect(rays[0], rays[1], threads=threads)
-        best = min(best, time.perf_counter() - t0)
-    return best
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if wall < best:
+            best, best_cpu = wall, cpu
+    return best, best_cpu
 
 
 def run_scene(size, args, cam):
@@ -197,11 +199,12 @@ def run_scene(size, args, cam):
         repeat = args.repeat if pixels < 100_000 else max(1, args.repeat - 1)
         rays = camera_rays(cam, region)
         for threads in THREADS:
-            seconds = time_intersect(tree, rays, threads, repeat)
+            seconds, cpu = time_intersect(tree, rays, threads, repeat)
             records.append(dict(scene=f"goal-{size}", requested=size, triangles=len(t), build_seconds=build, view=view,
                                 width=WIDTH, height=HEIGHT, region=region, pixels=pixels, mode="tree.intersect only",
                                 accel="kdtree", threads=threads, skipped=False, seconds=seconds, fps=1.0 / seconds,
-                                mrays_primary=pixels / seconds / 1e6))
+                                mrays_primary=pixels / seconds / 1e6, cpu_seconds=cpu,
+                                fps_cpu_time=(1.0 / cpu if threads == 1 and cpu > 0 else None)))
         for mode in MODES:
             for accel_name, accel in (("kdtree", tree), ("brute", brute)):
                 for threads in THREADS:
@@ -241,7 +244,10 @@ def check_targets(records):
         r = find(records, size, view, mode, accel, threads)
         measured = r[quantity] if r and not r.get("skipped") else None
         met = None if measured is None else (measured >= value if cmp == ">=" else measured <= value)
-        out.append(dict(target=desc, quantity=quantity, comparison=cmp, value=value, measured=measured, met=met))
+        entry = dict(target=desc, quantity=quantity, comparison=cmp, value=value, measured=measured, met=met)
+        if r and threads == 1 and r.get("fps_cpu_time"):
+            entry["measured_cpu_time_fps"] = r["fps_cpu_time"]
+        out.append(entry)
     return out
 
 
@@ -257,8 +263,10 @@ def print_table(records, targets, info):
     print()
     print(f"kdcast render benchmark, {info['date']}, {info['cpu_model']}, {info['hardware_threads']} hardware threads")
     print("FPS = 1 / frame seconds (best of the runs); brute force skipped where predicted too slow;")
-    print("'tree.intersect only' is the same primary rays through KdTree.intersect, without shading")
-    header = f"{'scene':>12} {'triangles':>9} {'view':>15} {'mode':>20} | {'kd 1t':>8} {'kd 2t':>8} | {'brute 1t':>11} {'brute 2t':>11}"
+    print("'tree.intersect only' is the same primary rays through KdTree.intersect, without shading;")
+    print("(cpu) = 1 / process CPU seconds of the 1-thread frame: less sensitive to other jobs on the machine")
+    header = (f"{'scene':>12} {'triangles':>9} {'view':>15} {'mode':>20} | {'kd 1t':>8} {'(cpu)':>8} {'kd 2t':>8} | "
+              f"{'brute 1t':>11} {'brute 2t':>11}")
     print(header)
     print("-" * len(header))
     sizes = sorted({r["requested"] for r in records})
@@ -267,13 +275,16 @@ def print_table(records, targets, info):
         for view in VIEWS:
             for mode in ("tree.intersect only",) + tuple(MODES):
                 cells = [fmt_cell(find(records, size, view, mode, a, th)) for a in ("kdtree", "brute") for th in THREADS]
-                print(f"{'goal-' + str(size):>12} {tris:>9} {view:>15} {mode:>20} | {cells[0]:>8} {cells[1]:>8} | "
+                one = find(records, size, view, mode, "kdtree", 1)
+                cpu = f"{one['fps_cpu_time']:.1f}" if one and one.get("fps_cpu_time") else "-"
+                print(f"{'goal-' + str(size):>12} {tris:>9} {view:>15} {mode:>20} | {cells[0]:>8} {cpu:>8} {cells[1]:>8} | "
                       f"{cells[2]:>11} {cells[3]:>11}")
     print()
     for t in targets:
         measured = "not run" if t["measured"] is None else f"{t['measured']:.3g}"
         status = "n/a" if t["met"] is None else ("met" if t["met"] else "NOT met")
-        print(f"target: {t['target']}: {t['quantity']} {t['comparison']} {t['value']}  measured {measured}  [{status}]")
+        cpu = f" (cpu-time fps {t['measured_cpu_time_fps']:.3g})" if t.get("measured_cpu_time_fps") else ""
+        print(f"target: {t['target']}: {t['quantity']} {t['comparison']} {t['value']}  measured {measured}{cpu}  [{status}]")
 
 
 def main(argv=None):

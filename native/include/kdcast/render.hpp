@@ -28,7 +28,7 @@ struct RenderSettings {
     bool smooth_normals = false;
     Vec3d light_position{0.0, 0.0, 0.0};
     Lighting lighting;
-    // Empty (x1 <= x0) means the whole image.
+    // All zeros (the default) means the whole image.
     PixelRegion region;
     // Worker threads (<= 0: all cores). 1 renders on exactly one thread.
     int threads = 0;

@@ -299,7 +299,7 @@ void bind_render(py::module_& m) {
           "shadows: occlusion rays towards the light; smooth_normals: interpolate the scene's vertex normals.\n"
           "region (x0, y0, x1, y1): render only x0 <= x < x1, y0 <= y < y1 (rows from the bottom); the rest\n"
           "and every miss are 0.25 grey. progress(fraction) is called from this thread about every 40 ms and\n"
-          "once with 1.0 at the end; returning False cancels and raises kdcast.Cancelled.");
+          "once with 1.0 at the end (that answer is ignored); returning False cancels and raises kdcast.Cancelled.");
 }
 
 }  // namespace kdcast::bindings

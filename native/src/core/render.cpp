@@ -113,7 +113,7 @@ void fill_background(ImageView image, const PixelRegion& region, float value) {
 
 PixelRegion resolve_region(const RenderSettings& settings, const Camera& camera) {
     PixelRegion r = settings.region;
-    if (r.x1 <= r.x0 && r.y1 <= r.y0 && r.x0 == 0 && r.y0 == 0) return {0, 0, camera.width(), camera.height()};
+    if (r.x0 == 0 && r.y0 == 0 && r.x1 == 0 && r.y1 == 0) return {0, 0, camera.width(), camera.height()};
     if (r.x0 < 0 || r.y0 < 0 || r.x1 > camera.width() || r.y1 > camera.height() || r.x0 >= r.x1 || r.y0 >= r.y1)
         throw std::invalid_argument("region (" + std::to_string(r.x0) + ", " + std::to_string(r.y0) + ", " +
                                     std::to_string(r.x1) + ", " + std::to_string(r.y1) +
