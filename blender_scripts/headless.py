@@ -64,7 +64,9 @@ def run_operator(name, **properties):
     try:
         result = operator("EXEC_DEFAULT", **properties)
     except RuntimeError as exc:  # bpy.ops turns an operator's ERROR report into RuntimeError
-        raise HeadlessError("kdcast.{} failed: {}".format(name, str(exc).strip())) from exc
+        message = str(exc).strip()
+        message = message[len("Error: "):] if message.startswith("Error: ") else message
+        raise HeadlessError("kdcast.{} failed: {}".format(name, message)) from exc
     if "FINISHED" not in result:
         raise HeadlessError("kdcast.{} did not finish ({})".format(name, ", ".join(sorted(result))))
     return result

@@ -156,6 +156,23 @@ def test_unreadable_blend_fails(run_blender, tmp_path):
     assert not (out / "report.json").exists()
 
 
+def test_operator_errors_fail_clearly(run_blender, tmp_path):
+    maker = tmp_path / "make_blend.py"
+    blend = tmp_path / "no_camera.blend"
+    maker.write_text(
+        "import bpy\n"
+        "bpy.data.objects.remove(bpy.data.objects['Camera'])\n"
+        "bpy.ops.wm.save_as_mainfile(filepath={!r})\n".format(str(blend)))
+    made = run_blender(str(maker))
+    assert made.returncode == 0 and blend.exists(), describe(made)
+    completed = run_blender(RUN, "--out", str(tmp_path / "out"), blend=str(blend))
+    assert completed.returncode == 1, describe(completed)
+    error = [line for line in completed.stderr.splitlines() if line.startswith("kdcast_run: error:")]
+    assert len(error) == 1, describe(completed)
+    # The add-on's own words, passed on: which operator failed and that the camera is missing.
+    assert "kdcast.render_preview failed:" in error[0] and "camera" in error[0].lower()
+
+
 def test_blend_and_goal_together_fail_clearly(shadows_run, run_blender, tmp_path):
     completed = run_blender(RUN, "--goal", 100, "--out", str(tmp_path),
                             blend=os.path.join(shadows_run[0], "scene.blend"))
