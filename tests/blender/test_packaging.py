@@ -1,6 +1,7 @@
 """Packaging: bl_info for 3.4, a valid 4.2+ extension manifest, the bundled native module."""
 
 import ast
+import json
 import os
 import subprocess
 import sys
@@ -74,3 +75,25 @@ def test_missing_native_module_is_a_clear_message(addon, monkeypatch):
     assert addon.native.error() == "kdcast not built (test)"
     with pytest.raises(RuntimeError, match="kdcast not built"):
         bpy.ops.kdcast.build_tree()
+
+
+def test_zip_installs_and_enables_in_a_fresh_blender(addon, tmp_path):
+    """Legacy add-on install on 3.4, extension install on 4.2+, in throw-away user folders."""
+    out = build_addon_zip.build_zip(str(tmp_path / "kdcast_addon.zip"))
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "install_zip_check.py")
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"),
+               BLENDER_USER_SCRIPTS=str(tmp_path / "user" / "scripts"),
+               BLENDER_USER_CONFIG=str(tmp_path / "user" / "config"))
+    if bpy.app.binary_path and os.path.basename(bpy.app.binary_path).startswith("blender"):
+        command = [bpy.app.binary_path, "-b", "--factory-startup", "--python-exit-code", "1",
+                   "-P", script, "--", out]
+    else:  # the bpy wheel: a fresh Python importing bpy
+        command = [sys.executable, script, out]
+    run = subprocess.run(command, env=env, capture_output=True, text=True, timeout=120)
+    lines = [line for line in run.stdout.splitlines() if line.startswith("INSTALL_RESULT ")]
+    assert run.returncode == 0 and lines, run.stdout[-2000:] + run.stderr[-2000:]
+    result = json.loads(lines[0][len("INSTALL_RESULT "):])
+    assert result["module"].startswith(str(tmp_path))  # the installed copy, not the checkout
+    assert result["native"].startswith(str(tmp_path))  # with its bundled native module
+    assert result["nodes"] == 1 and result["registered"]
+    assert not result["registered_after_disable"]
