@@ -276,6 +276,17 @@ def is_owned(obj):
     return bool(obj.get(OWNED_KEY)) if obj is not None else False
 
 
+def updated_objects(depsgraph):
+    """Original names of the user objects (not kdcast's own) a depsgraph update changed."""
+    names = set()
+    for update in depsgraph.updates:
+        if isinstance(update.id, bpy.types.Object):
+            original = update.id.original
+            if not is_owned(original):
+                names.add(original.name)
+    return names
+
+
 def _renders(obj, view_layer):
     """A plain (non-instanced) object that a render of this view layer would show."""
     return not obj.hide_render and not is_owned(obj) and _visible(obj, view_layer)

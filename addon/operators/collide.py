@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from .. import highlight, native, session
-from ..export import MESH_LIKE_TYPES, is_owned
+from ..export import MESH_LIKE_TYPES, is_owned, updated_objects
 from ..props import thread_count
 from .common import (OperatorError, build_tree, export, redraw_areas, reported, settings_of,
                      tree_key)
@@ -125,17 +125,6 @@ class KDCAST_OT_clear_collisions(bpy.types.Operator):
 _busy = False
 
 
-def _updated_objects(depsgraph):
-    """Original names of the user objects this depsgraph update changed."""
-    names = set()
-    for update in depsgraph.updates:
-        if isinstance(update.id, bpy.types.Object):
-            original = update.id.original
-            if not is_owned(original):
-                names.add(original.name)
-    return names
-
-
 @bpy.app.handlers.persistent
 def _on_depsgraph_update(scene, depsgraph=None):
     global _busy
@@ -145,7 +134,7 @@ def _on_depsgraph_update(scene, depsgraph=None):
     active = view_layer.objects.active
     # Our own overlay changing must not trigger another round (it would loop forever).
     if active is None or is_owned(active) or active.type not in MESH_LIKE_TYPES \
-            or not _updated_objects(depsgraph):
+            or not updated_objects(depsgraph):
         return
     _busy = True
     try:

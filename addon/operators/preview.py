@@ -104,6 +104,45 @@ def prepare_job(context, allow_viewport):
         threads=thread_count(settings))
 
 
+class BackgroundRender:
+    """One RenderJob on a worker thread. The thread touches only this object and numpy/kdcast
+    (never bpy, never the operator), so Blender's UI keeps running while it renders."""
+
+    def __init__(self, job):
+        self.job = job
+        self.fraction = 0.0
+        self.cancelled = False
+        self.result = None
+        self.error = None
+        self._thread = threading.Thread(target=self._work, name="kdcast preview", daemon=True)
+
+    def start(self):
+        self._thread.start()
+
+    def _work(self):
+        try:
+            self.result = self.job.render(progress=self._progress)
+        except BaseException as exc:  # handed to the main thread, which reports it
+            self.error = exc
+
+    def _progress(self, fraction):
+        self.fraction = fraction
+        return not self.cancelled
+
+    @property
+    def running(self):
+        return self._thread.is_alive()
+
+    def cancel(self):
+        """Ask kdcast to stop (at its next progress call) and wait for the thread."""
+        self.cancelled = True
+        self._thread.join()
+
+    def was_cancelled(self):
+        cancelled = getattr(self.job.kdcast, "Cancelled", None)
+        return cancelled is not None and isinstance(self.error, cancelled)
+
+
 def record(job, seconds):
     """Store the render's timing in the session (FPS per accelerator)."""
     state = session.state()
@@ -155,42 +194,27 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
 
     # -- modal (UI): worker thread + progress + Esc ----------------------------------------
     def _start(self, context):
-        self._job = prepare_job(context, allow_viewport=True)
-        self._fraction = 0.0
-        self._cancel = False
-        self._result = None
-        self._error = None
-        self._thread = threading.Thread(target=self._work, name="kdcast preview", daemon=True)
+        self._render = BackgroundRender(prepare_job(context, allow_viewport=True))
         window_manager = context.window_manager
         self._timer = window_manager.event_timer_add(0.1, window=context.window)
         window_manager.modal_handler_add(self)
         window_manager.progress_begin(0, 100)
         context.workspace.status_text_set("kdcast preview: rendering, Esc to cancel")
         session.state().render_progress = 0.0
-        self._thread.start()
+        self._render.start()
         return {"RUNNING_MODAL"}
 
-    def _work(self):
-        try:
-            self._result = self._job.render(progress=self._progress)
-        except BaseException as exc:  # handed to the main thread, which reports it
-            self._error = exc
-
-    def _progress(self, fraction):
-        self._fraction = fraction
-        return not self._cancel
-
     def modal(self, context, event):
+        render = self._render
         if event.type == "ESC" and event.value == "PRESS":
-            self._cancel = True
-            self._thread.join()
+            render.cancel()
             self._stop(context)
             self.report({"WARNING"}, "kdcast preview cancelled")
             return {"CANCELLED"}
         if event.type == "TIMER":
-            if self._thread.is_alive():
-                session.state().render_progress = self._fraction
-                context.window_manager.progress_update(int(100 * self._fraction))
+            if render.running:
+                session.state().render_progress = render.fraction
+                context.window_manager.progress_update(int(100 * render.fraction))
                 redraw_areas(context, "VIEW_3D")
                 return {"RUNNING_MODAL"}
             self._stop(context)
@@ -198,14 +222,14 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
         return {"PASS_THROUGH"}
 
     def _collect(self, context):
-        if self._error is not None:
-            cancelled = getattr(self._job.kdcast, "Cancelled", ())
-            if cancelled and isinstance(self._error, cancelled):
-                self.report({"WARNING"}, "kdcast preview cancelled")
-                return {"CANCELLED"}
-            raise self._error
-        image, seconds = self._result
-        self._finish_render(context, self._job, image, seconds)
+        render = self._render
+        if render.was_cancelled():
+            self.report({"WARNING"}, "kdcast preview cancelled")
+            return {"CANCELLED"}
+        if render.error is not None:
+            raise render.error
+        image, seconds = render.result
+        self._finish_render(context, render.job, image, seconds)
         return {"FINISHED"}
 
     def _stop(self, context):

@@ -145,3 +145,25 @@ def test_invoke_renders_synchronously_headless(addon, render_scene):
     assert bpy.ops.kdcast.render_preview("INVOKE_DEFAULT") == {"FINISHED"}
     assert addon.session.state().fps_kdtree > 0
     assert addon.session.state().render_progress is None
+
+
+def test_background_render_matches_and_cancels(addon, render_scene):
+    """The UI's worker-thread render (modal operator) gives the same image and honours Esc."""
+    from kdcast_blender.operators.preview import BackgroundRender, prepare_job
+    job = prepare_job(bpy.context, allow_viewport=False)
+    expected, _ = job.render()
+    render = BackgroundRender(job)
+    render.start()
+    render._thread.join(timeout=60)
+    assert render.error is None and not render.running
+    np.testing.assert_array_equal(render.result[0], expected)
+    assert render.fraction == 1.0
+    # A frame long enough to be polled (brute force, one thread), cancelled before it starts.
+    settings = bpy.context.scene.kdcast
+    settings.accelerator, settings.threads = "BRUTE", 1
+    settings.resolution_x, settings.resolution_y = 400, 300
+    slow = BackgroundRender(prepare_job(bpy.context, allow_viewport=False))
+    slow.cancelled = True
+    slow.start()
+    slow._thread.join(timeout=60)
+    assert slow.was_cancelled() and slow.result is None
