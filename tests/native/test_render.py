@@ -431,6 +431,32 @@ def test_random_soups_same_image_with_and_without_tree(seed, shading, shadows):
     assert np.abs(a - b).max() <= 1e-6
 
 
+@pytest.mark.parametrize("intersector", ["fast", "float64"])
+def test_other_intersectors_render_the_same_picture(intersector):
+    """The speed / accuracy knob: Möller–Trumbore and the float64 watertight test change at most a
+    few edge pixels, and the kd-tree and brute force still agree under each."""
+    v, t, obj, kd, ks, alpha = many_objects()
+    scene = kdcast.Scene(v, t, obj, kd, ks, alpha)
+    cam = camera((3.0, -6.0, 4.0), (0, 0, 0.5), 80, 60)
+    light = (2.0, -1.0, 5.0)
+    base = render(scene, kdcast.KdTree(v, t), cam, 80, 60, light, shading="brdf", shadows=True)
+    other = render(scene, kdcast.KdTree(v, t), cam, 80, 60, light, shading="brdf", shadows=True,
+                   intersector=intersector)
+    other_brute = render(scene, kdcast.BruteForce(v, t), cam, 80, 60, light, shading="brdf", shadows=True,
+                         intersector=intersector)
+    assert np.abs(other - other_brute).max() <= 1e-6
+    assert (np.abs(other - base) > 1e-4).any(-1).mean() < 0.02
+
+
+def test_float64_intersector_matches_numpy():
+    v, t = ONE_TRIANGLE
+    cam = camera((0.3, -2.5, 3.0), (0, 0, 0), 48, 40)
+    image = render(kdcast.Scene(v, t), kdcast.KdTree(v, t), cam, 48, 40, (1, -1, 2), shading="brdf",
+                   intersector="float64")
+    expected, uncertain = reference_render(v, t, *cam, 48, 40, (1, -1, 2), shading="brdf")
+    assert_matches_reference(image, expected, uncertain)
+
+
 # ---------------------------------------------------------------------------------------------
 # Region, threads, progress, cancel.
 
@@ -546,6 +572,7 @@ def small():
     (dict(region=(1, 2, 3)), TypeError, "region"),
     (dict(threads=0), ValueError, "threads"),
     (dict(progress=42), TypeError, "progress must be a callable"),
+    (dict(intersector="exact"), ValueError, "intersector must be 'watertight', 'fast' or 'float64'"),
 ])
 def test_bad_render_arguments_raise(small, kwargs, error, match):
     scene, tree, cam = small

@@ -111,15 +111,16 @@ public:
     const Vec3d& eye() const { return eye_; }
 
     // The ray through the centre of pixel (x, y); x counts from the left, y from the bottom row.
-    // Its direction has unit length.
-    Ray primary_ray(int x, int y) const {
+    // Its direction has unit length. Real picks the precision the ray is handed over in.
+    template <class Real = float>
+    RayT<Real> primary_ray(int x, int y) const {
         const double ndc_x = 2.0 * (x + 0.5) / width_ - 1.0;
         const double ndc_y = 2.0 * (y + 0.5) / height_ - 1.0;
         Vec3d origin, direction;
         ray_through_ndc(ndc_x, ndc_y, origin, direction);
-        Ray ray;
-        ray.origin = Vec3f(origin);
-        ray.direction = Vec3f(direction);
+        RayT<Real> ray;
+        ray.origin = Vec3<Real>(origin);
+        ray.direction = Vec3<Real>(direction);
         return ray;
     }
 

@@ -15,6 +15,11 @@ namespace kdcast {
 
 enum class ShadingModel : std::uint8_t { simple, brdf };
 
+// The ray–triangle test every primary and shadow ray uses (triangle.hpp): watertight (default),
+// fast (Möller–Trumbore, may leak through shared edges) or float64 (watertight in double, on
+// double rays): the speed / accuracy knob of the renderer.
+enum class TriangleTest : std::uint8_t { watertight, fast, float64 };
+
 // Pixels x0 <= x < x1, y0 <= y < y1, with y counted from the bottom row.
 struct PixelRegion {
     int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
@@ -26,6 +31,7 @@ struct RenderSettings {
     bool shadows = false;
     // Interpolate the scene's vertex normals; needs Scene::has_vertex_normals().
     bool smooth_normals = false;
+    TriangleTest triangle_test = TriangleTest::watertight;
     Vec3d light_position{0.0, 0.0, 0.0};
     Lighting lighting;
     // All zeros (the default) means the whole image.

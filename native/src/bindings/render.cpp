@@ -179,7 +179,8 @@ constexpr long long max_image_side = 32768;
 py::tuple render(const py::handle& scene_obj, const py::handle& accel, const py::handle& view_inverse,
                  const py::handle& projection_inverse, const py::handle& width_obj, const py::handle& height_obj,
                  const py::handle& light_position, const py::handle& shading, bool shadows, bool smooth_normals,
-                 const py::handle& region, const py::handle& threads, const py::handle& progress) {
+                 const py::handle& region, const py::handle& threads, const py::handle& progress,
+                 const py::handle& intersector) {
     if (!py::isinstance<Scene>(scene_obj))
         throw py::type_error("scene must be a kdcast.Scene, got " + type_name(scene_obj));
     const auto scene = scene_obj.cast<std::shared_ptr<Scene>>();
@@ -201,6 +202,13 @@ py::tuple render(const py::handle& scene_obj, const py::handle& accel, const py:
     else if (mode == "brdf") settings.shading = ShadingModel::brdf;
     else throw py::value_error("shading must be 'simple' or 'brdf', got '" + mode + "' (shadows and smooth normals are the "
                                "shadows= and smooth_normals= flags)");
+    if (!py::isinstance<py::str>(intersector))
+        throw py::type_error("intersector must be 'watertight', 'fast' or 'float64', got " + type_name(intersector));
+    const std::string test = intersector.cast<std::string>();
+    if (test == "watertight") settings.triangle_test = TriangleTest::watertight;
+    else if (test == "fast") settings.triangle_test = TriangleTest::fast;
+    else if (test == "float64") settings.triangle_test = TriangleTest::float64;
+    else throw py::value_error("intersector must be 'watertight', 'fast' or 'float64', got '" + test + "'");
     settings.shadows = shadows;
     settings.smooth_normals = smooth_normals;
     if (smooth_normals && !scene->has_vertex_normals())
@@ -291,7 +299,7 @@ void bind_render(py::module_& m) {
     m.def("render", &render, py::arg("scene"), py::arg("accel"), py::arg("view_inverse"), py::arg("projection_inverse"),
           py::arg("width"), py::arg("height"), py::arg("light_position"), py::kw_only(), py::arg("shading") = "simple",
           py::arg("shadows") = false, py::arg("smooth_normals") = false, py::arg("region") = py::none(),
-          py::arg("threads") = py::none(), py::arg("progress") = py::none(),
+          py::arg("threads") = py::none(), py::arg("progress") = py::none(), py::arg("intersector") = "watertight",
           "Ray-cast an image: returns (image, seconds), image float32 (height, width, 3) with row 0 at the bottom.\n\n"
           "accel: a KdTree or BruteForce built from the scene's vertices and triangles. view_inverse and\n"
           "projection_inverse: 4x4 (Blender: view_matrix.inverted(), window_matrix.inverted()).\n"
@@ -299,7 +307,9 @@ void bind_render(py::module_& m) {
           "shadows: occlusion rays towards the light; smooth_normals: interpolate the scene's vertex normals.\n"
           "region (x0, y0, x1, y1): render only x0 <= x < x1, y0 <= y < y1 (rows from the bottom); the rest\n"
           "and every miss are 0.25 grey. progress(fraction) is called from this thread about every 40 ms and\n"
-          "once with 1.0 at the end (that answer is ignored); returning False cancels and raises kdcast.Cancelled.");
+          "once with 1.0 at the end (that answer is ignored); returning False cancels and raises kdcast.Cancelled.\n"
+          "intersector: the ray-triangle test of every ray, as in KdTree.intersect: 'watertight' (default),\n"
+          "'fast' (Moller-Trumbore) or 'float64' (watertight in double precision).");
 }
 
 }  // namespace kdcast::bindings

@@ -40,21 +40,23 @@ void check_same_geometry(const Scene& scene, const Mesh& accel_mesh) {
 
 namespace {
 
-template <class Accel>
+template <class Accel, class Test>
 class PixelShader {
 public:
     PixelShader(const Scene& scene, const Accel& accel, const RenderSettings& settings)
         : scene_(scene), accel_(accel), settings_(settings) {}
 
-    Vec3d shade(const Ray& ray, const Hit& hit) const {
+    using Real = typename Test::Real;
+
+    Vec3d shade(const RayT<Real>& ray, const HitT<Real>& hit) const {
         const std::size_t tri = std::size_t(hit.triangle);
         const Material& material = scene_.material_of(tri);
-        const Vec3d p = scene_.point_on(tri, hit.u, hit.v);
+        const Vec3d p = scene_.point_on(tri, double(hit.u), double(hit.v));
         const Vec3d to_light = settings_.light_position - p;
         const double light_distance = length(to_light);
         // A light exactly on the surface lights nothing in particular; keep the ambient term.
         const Vec3d l = light_distance > 0.0 ? to_light / light_distance : Vec3d(0.0, 0.0, 0.0);
-        Vec3d n = settings_.smooth_normals ? scene_.shading_normal(tri, hit.u, hit.v)
+        Vec3d n = settings_.smooth_normals ? scene_.shading_normal(tri, double(hit.u), double(hit.v))
                                            : Vec3d(scene_.geometric_normal(tri));
         if (settings_.shading == ShadingModel::simple) {
             const bool dark = settings_.shadows && in_shadow(tri, p, l, light_distance);
@@ -78,17 +80,17 @@ private:
         const double side = dot(ng, l) >= 0.0 ? 1.0 : -1.0;
         const Vec3d origin = p + l * along_light + ng * (side * off_surface);
         const double eps = along_light;
-        Ray ray;
-        ray.origin = Vec3f(origin);
+        RayT<Real> ray;
+        ray.origin = Vec3<Real>(origin);
         const Vec3d to_light = settings_.light_position - Vec3d(ray.origin);
         const double distance = length(to_light);
         // Stop short of the light so a light sitting on a surface does not shadow itself.
         const double reach = distance - eps;
         if (!(reach > 0.0)) return false;
-        ray.direction = Vec3f(to_light / distance);
-        ray.tmin = 0.0f;
-        ray.tmax = float(reach);
-        return accel_.occluded(ray);
+        ray.direction = Vec3<Real>(to_light / distance);
+        ray.tmin = Real(0);
+        ray.tmax = Real(reach);
+        return accel_.template occluded<Test>(ray);
     }
 
     const Scene& scene_;
@@ -123,9 +125,10 @@ PixelRegion resolve_region(const RenderSettings& settings, const Camera& camera)
     return r;
 }
 
-template <class Accel>
+template <class Accel, class Test>
 bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, const RenderSettings& settings,
                   ImageView image, const ProgressPoll& poll) {
+    using Real = typename Test::Real;
     if (image.width != camera.width() || image.height != camera.height())
         throw std::invalid_argument("image and camera sizes differ");
     if (settings.smooth_normals && !scene.has_vertex_normals())
@@ -145,7 +148,7 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
     const std::size_t tile_count = tiles_x * tiles_y;
     const double total_pixels = double(region.pixels());
 
-    const PixelShader<Accel> shader(scene, accel, settings);
+    const PixelShader<Accel, Test> shader(scene, accel, settings);
     std::atomic<long long> pixels_done{0};
     std::atomic<bool> cancelled{false};
 
@@ -157,10 +160,10 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
             for (int y = y0; y < y1; ++y) {
                 float* row = image.pixels + std::size_t(y) * std::size_t(image.width) * 3;
                 for (int x = x0; x < x1; ++x) {
-                    const Ray ray = camera.primary_ray(x, y);
-                    Hit hit;
+                    const RayT<Real> ray = camera.primary_ray<Real>(x, y);
+                    HitT<Real> hit;
                     float* px = row + 3 * std::size_t(x);
-                    if (accel.intersect(ray, hit)) {
+                    if (accel.template intersect<Test>(ray, hit)) {
                         const Vec3d c = shader.shade(ray, hit);
                         px[0] = float(c.x); px[1] = float(c.y); px[2] = float(c.z);
                     } else {
@@ -220,16 +223,26 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
     return true;
 }
 
+template <class Accel>
+bool render_with_test(const Scene& scene, const Accel& accel, const Camera& camera, const RenderSettings& settings,
+                      ImageView image, const ProgressPoll& poll) {
+    switch (settings.triangle_test) {
+        case TriangleTest::fast: return render_tiles<Accel, MollerTrumboreTest>(scene, accel, camera, settings, image, poll);
+        case TriangleTest::float64: return render_tiles<Accel, Float64Test>(scene, accel, camera, settings, image, poll);
+        default: return render_tiles<Accel, WatertightTest>(scene, accel, camera, settings, image, poll);
+    }
+}
+
 }  // namespace
 
 bool render_image(const Scene& scene, const KdTree& accel, const Camera& camera, const RenderSettings& settings,
                   ImageView image, const ProgressPoll& poll) {
-    return render_tiles(scene, accel, camera, settings, image, poll);
+    return render_with_test(scene, accel, camera, settings, image, poll);
 }
 
 bool render_image(const Scene& scene, const BruteForce& accel, const Camera& camera, const RenderSettings& settings,
                   ImageView image, const ProgressPoll& poll) {
-    return render_tiles(scene, accel, camera, settings, image, poll);
+    return render_with_test(scene, accel, camera, settings, image, poll);
 }
 
 }  // namespace kdcast
