@@ -145,7 +145,10 @@ def reference_collide(scene, query, exclude=()):
 
 
 def accelerators(mesh):
-    return kdcast.KdTree(*mesh), kdcast.BruteForce(*mesh)
+    """The default tree, two differently built ones (no clipping / shallow, cheap traversal: deep)
+    and the brute-force list: the query must not depend on how the tree was split."""
+    return (kdcast.KdTree(*mesh), kdcast.KdTree(*mesh, clip=False, max_depth=3),
+            kdcast.KdTree(*mesh, traversal_cost=1.0), kdcast.BruteForce(*mesh))
 
 
 def assert_same_indices(got, expected):
