@@ -48,8 +48,18 @@ def _refresh_vendor():
             build_addon_zip.vendor(source)
 
 
+_timeout_stream = None  # where a timed-out test's traceback goes: the real stderr, not pytest's capture
+
+
 def pytest_configure(config):
+    global _timeout_stream
     _refresh_vendor()
+    capture = config.pluginmanager.getplugin("capturemanager")
+    try:
+        fd = capture._global_capturing.err.targetfd_save  # stderr before pytest captured it
+    except AttributeError:
+        fd = 2
+    _timeout_stream = os.fdopen(os.dup(fd), "w")
 
 
 def pytest_report_header(config):
@@ -65,7 +75,7 @@ def addon():
 
 @pytest.fixture(autouse=True)
 def _timeout():
-    faulthandler.dump_traceback_later(TIMEOUT, exit=True)
+    faulthandler.dump_traceback_later(TIMEOUT, exit=True, file=_timeout_stream or sys.stderr)
     yield
     faulthandler.cancel_dump_traceback_later()
 
