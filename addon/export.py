@@ -383,13 +383,14 @@ def export_scene(depsgraph, *, smooth_normals=False, only=None):
 def _instance_mesh(obj, cache, want_normals):
     """(local mesh arrays, slot materials) of an evaluated object; meshes shared by several
     instances are copied once."""
-    if obj.type == "MESH" and obj.data is not None:
+    # In edit mode the evaluated mesh wraps the edit-mesh and reads as empty: convert it instead.
+    if obj.type == "MESH" and obj.data is not None and obj.original.mode != "EDIT":
         slots = _slot_materials(obj, obj.data)
         key = (obj.data.as_pointer(), len(slots))
         if key not in cache:
             cache[key] = _mesh_arrays(obj.data, want_normals, len(slots))
         return cache[key], slots
-    # Curves, surfaces, text and metaballs: a temporary mesh, freed right after copying.
+    # Curves, surfaces, text, metaballs, edit-mode meshes: a temporary mesh, freed right after.
     try:
         mesh = obj.to_mesh()
     except RuntimeError:

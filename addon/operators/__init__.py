@@ -11,6 +11,7 @@ CLASSES = tuple(cls for module in _MODULES for cls in module.CLASSES)
 def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
+    collide.register()  # follows live mode across file loads
 
 
 def unregister():

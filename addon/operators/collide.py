@@ -161,8 +161,21 @@ def is_live():
     return _on_depsgraph_update in bpy.app.handlers.depsgraph_update_post
 
 
+@bpy.app.handlers.persistent
+def _on_load_post(*_args):
+    # Live mode is saved in the file: follow the loaded scenes' setting.
+    set_live(any(scene.kdcast.collision_live for scene in bpy.data.scenes))
+
+
 CLASSES = (KDCAST_OT_detect_collisions, KDCAST_OT_clear_collisions)
+
+
+def register():
+    if _on_load_post not in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.append(_on_load_post)
 
 
 def unregister():
     set_live(False)
+    if _on_load_post in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(_on_load_post)

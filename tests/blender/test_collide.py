@@ -114,3 +114,18 @@ def test_bad_active_object_is_a_clear_error(addon, stage, active, message):
         bpy.context.view_layer.objects.active = None
     with pytest.raises(RuntimeError, match=message):
         bpy.ops.kdcast.detect_collisions()
+
+
+def test_live_mode_follows_a_loaded_file(addon, stage, tmp_path):
+    from kdcast_blender.operators import collide
+    path = str(tmp_path / "live.blend")
+    bpy.context.scene.kdcast.collision_live = True
+    bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+    bpy.context.scene.kdcast.collision_live = False
+    assert not collide.is_live()
+    bpy.ops.wm.open_mainfile(filepath=path)
+    try:
+        assert collide.is_live()
+    finally:
+        bpy.context.scene.kdcast.collision_live = False
+    assert not collide.is_live()

@@ -193,3 +193,16 @@ def test_geometry_nodes_instances_are_exported(addon):
     np.testing.assert_allclose(corners[..., 0].min(), 10.0 - 2.25, atol=1e-5)
     np.testing.assert_allclose(corners[..., 0].max(), 10.0 + 2.25, atol=1e-5)
     np.testing.assert_allclose(np.ptp(corners[..., 2]), 0.5, atol=1e-5)
+
+
+def test_mesh_in_edit_mode_is_exported(addon):
+    box = scenes.cube("Editing")
+    box.modifiers.new("Subdivision", "SUBSURF").levels = 1
+    bpy.context.view_layer.objects.active = box
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        arrays = export(addon)
+        expected, _ = scenes.evaluated_triangles(box)
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    assert arrays.triangle_count == len(expected) == 6 * 4 * 2

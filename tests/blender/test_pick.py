@@ -103,3 +103,17 @@ def test_invoke_with_a_ray_picks_headless(addon, stage):
     assert bpy.ops.kdcast.select_triangle("INVOKE_DEFAULT", origin=(1.6, 1.4, 5.0),
                                           direction=(0.0, 0.0, -1.0)) == {"FINISHED"}
     assert addon.session.state().last_pick["object"] == "Block"
+
+
+def test_pick_in_edit_mode_selects_the_edit_mesh_face(addon, stage):
+    floor, block = stage
+    bpy.context.view_layer.objects.active = block
+    block.select_set(True)
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        assert bpy.ops.kdcast.select_triangle(origin=(1.6, 1.4, 5.0),
+                                              direction=(0.0, 0.0, -1.0)) == {"FINISHED"}
+        assert addon.session.state().last_pick["face_selected"]
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    assert selected_polygons(block) == [top_face(block)]
