@@ -8,7 +8,9 @@
 // Each of those steps is one function in src/sweep_builder.cpp, between KDCAST_STEP markers
 // that kdcast.sweep_steps() reports.
 #pragma once
+#include <atomic>
 #include <cstdint>
+#include <stdexcept>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -79,11 +81,32 @@ struct SweepTrace {
     bool split = false;  // the terminate decision: true when best.cost < leaf_cost
 };
 
+// Lets another thread watch a build and stop it. Each node carries its share of the whole
+// work (the root 1, children split their parent's share by reference count); a finished leaf adds
+// its share, so the fraction grows smoothly even though the total reference count is unknown.
+class BuildMonitor {
+public:
+    double fraction() const { return double(done_.load(std::memory_order_relaxed)) / double(scale); }
+    void cancel() { cancelled_.store(true, std::memory_order_relaxed); }
+    bool cancelled() const { return cancelled_.load(std::memory_order_relaxed); }
+    void add(double share) { done_.fetch_add(std::uint64_t(share * double(scale)), std::memory_order_relaxed); }
+
+private:
+    static constexpr std::uint64_t scale = std::uint64_t(1) << 52;
+    std::atomic<std::uint64_t> done_{0};
+    std::atomic<bool> cancelled_{false};
+};
+
+// Thrown out of build() when its BuildMonitor was cancelled.
+struct BuildCancelled : std::runtime_error {
+    BuildCancelled() : std::runtime_error("kd-tree build cancelled") {}
+};
+
 class SweepBuilder {
 public:
     explicit SweepBuilder(SweepConfig config = {}) : config_(config) {}
 
-    KdTree build(Mesh mesh) const;
+    KdTree build(Mesh mesh, BuildMonitor* monitor = nullptr) const;
 
     // Runs the steps at a single node (the voxel given) without recursing.
     SweepTrace trace(const Mesh& mesh, const BBox3f& voxel) const;

@@ -4,6 +4,8 @@
 #pragma once
 #include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <cstddef>
 #include <exception>
 #include <mutex>
@@ -53,6 +55,51 @@ void parallel_for(std::size_t n, std::size_t grain, int threads, Body&& body) {
     for (int i = 1; i < workers; ++i) pool.emplace_back(run);
     run();
     for (auto& t : pool) t.join();
+    if (error) std::rethrow_exception(error);
+}
+
+}  // namespace kdcast
+
+namespace kdcast {
+
+// Runs `work` on a worker thread while the calling thread calls `poll()` about every
+// `interval`, so a UI callback (which may need a lock such as Python's GIL) never runs inside
+// the work itself. poll() returning false asks the work to stop through whatever flag the
+// caller shares with it; run_polled still waits for the work to return. Rethrows the work's
+// exception on the calling thread.
+template <class Work, class Poll>
+void run_polled(Work&& work, Poll&& poll, std::chrono::milliseconds interval = std::chrono::milliseconds(40)) {
+    std::mutex mutex;
+    std::condition_variable done_cv;
+    bool done = false;
+    std::exception_ptr error;
+    std::thread worker([&] {
+        try {
+            work();
+        } catch (...) {
+            error = std::current_exception();
+        }
+        std::lock_guard<std::mutex> lock(mutex);
+        done = true;
+        done_cv.notify_one();
+    });
+    bool polling = true;
+    for (;;) {
+        {
+            std::unique_lock<std::mutex> lock(mutex);
+            if (done_cv.wait_for(lock, interval, [&] { return done; })) break;
+        }
+        if (polling) {
+            try {
+                polling = poll();
+            } catch (...) {
+                polling = false;
+                worker.join();
+                throw;
+            }
+        }
+    }
+    worker.join();
     if (error) std::rethrow_exception(error);
 }
 

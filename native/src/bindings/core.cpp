@@ -117,6 +117,48 @@ SweepConfig make_config(double traversal_cost, double intersection_cost, double 
     return c;
 }
 
+[[noreturn]] void raise_cancelled(const char* what) {
+    // kdcast.Cancelled is registered by the renderer's bindings; look it up at call time so the
+    // registration order of the binding files does not matter.
+    py::object cancelled = py::module_::import("kdcast._kdcast").attr("Cancelled");
+    PyErr_SetString(cancelled.ptr(), what);
+    throw py::error_already_set();
+}
+
+std::shared_ptr<KdTree> build_tree(const py::handle& vertices, const py::handle& triangles, double traversal_cost,
+                                   double intersection_cost, double empty_bonus, std::optional<int> max_depth,
+                                   bool clip, const py::handle& threads, const py::handle& progress) {
+    const SweepBuilder builder(make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads));
+    if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
+        throw py::type_error("progress must be a callable taking the finished fraction, or None");
+    Mesh mesh = mesh_from_arrays(vertices, triangles);
+    std::shared_ptr<KdTree> tree;
+    if (progress.is_none()) {
+        py::gil_scoped_release release;
+        tree = std::make_shared<KdTree>(builder.build(std::move(mesh)));
+        return tree;
+    }
+    BuildMonitor monitor;
+    try {
+        py::gil_scoped_release release;
+        run_polled([&] { tree = std::make_shared<KdTree>(builder.build(std::move(mesh), &monitor)); },
+                   [&] {
+                       py::gil_scoped_acquire acquire;
+                       try {
+                           if (!py::bool_(progress(monitor.fraction()))) monitor.cancel();
+                       } catch (...) {
+                           monitor.cancel();
+                           throw;
+                       }
+                       return !monitor.cancelled();
+                   });
+    } catch (const BuildCancelled&) {
+        raise_cancelled("kd-tree build cancelled by the progress callback");
+    }
+    py::bool_(progress(1.0));
+    return tree;
+}
+
 py::dict stats_dict(const KdTreeStats& s) {
     py::dict d;
     d["triangles"] = s.triangles;
@@ -242,18 +284,12 @@ void bind_core(py::module_& m) {
 
     py::class_<KdTree, std::shared_ptr<KdTree>>(m, "KdTree",
         "SAH kd-tree over a triangle mesh, built with the O(N log^2 N) sweep of Wald & Havran 2006.")
-        .def(py::init([](const py::handle& vertices, const py::handle& triangles, double traversal_cost,
-                         double intersection_cost, double empty_bonus, std::optional<int> max_depth, bool clip,
-                         const py::handle& threads) {
-                 const SweepBuilder builder(
-                     make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads));
-                 Mesh mesh = mesh_from_arrays(vertices, triangles);
-                 py::gil_scoped_release release;
-                 return std::make_shared<KdTree>(builder.build(std::move(mesh)));
-             }),
-             py::arg("vertices"), py::arg("triangles"), py::kw_only(), py::arg("traversal_cost") = 15.0,
-             py::arg("intersection_cost") = 20.0, py::arg("empty_bonus") = 0.8, py::arg("max_depth") = py::none(),
-             py::arg("clip") = true, py::arg("threads") = py::none())
+        .def(py::init(&build_tree), py::arg("vertices"), py::arg("triangles"), py::kw_only(),
+             py::arg("traversal_cost") = 15.0, py::arg("intersection_cost") = 20.0, py::arg("empty_bonus") = 0.8,
+             py::arg("max_depth") = py::none(), py::arg("clip") = true, py::arg("threads") = py::none(),
+             py::arg("progress") = py::none(),
+             "Builds the tree. progress(fraction) -> bool is called from this thread about every 40 ms;\n"
+             "returning False stops the build and raises kdcast.Cancelled.")
         .def_property_readonly("stats", [](const KdTree& t) { return stats_dict(t.stats()); })
         .def_property_readonly("bounds", [](const KdTree& t) {
             const BBox3f& b = t.bounds();

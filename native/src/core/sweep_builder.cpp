@@ -295,15 +295,19 @@ struct Scratch {
 // Recursion state shared by every node of one build.
 class BuildJob {
 public:
-    BuildJob(const Mesh& mesh, const SweepConfig& config, int max_depth)
-        : mesh_(mesh), config_(config), max_depth_(max_depth),
+    BuildJob(const Mesh& mesh, const SweepConfig& config, int max_depth, BuildMonitor* monitor = nullptr)
+        : mesh_(mesh), config_(config), max_depth_(max_depth), monitor_(monitor),
           cost_{config.traversal_cost, config.intersection_cost, config.empty_bonus},
           spare_threads_(resolve_threads(config.threads) - 1) {}
 
-    void build_node(std::vector<Ref>& refs, const BBox3f& voxel, int depth, TreeOutput& out, Scratch& scratch) {
+    // `share`: this node's part of the whole build, for progress (see BuildMonitor).
+    void build_node(std::vector<Ref>& refs, const BBox3f& voxel, int depth, double share, TreeOutput& out,
+                    Scratch& scratch) {
+        if (monitor_ && monitor_->cancelled()) throw BuildCancelled();
         const SplitCandidate best = find_best_split(refs, voxel, scratch);
         if (should_terminate(best, cost_.leaf_cost(refs.size()), depth, max_depth_)) {
             make_leaf(refs, out);
+            if (monitor_) monitor_->add(share);
             return;
         }
         BBox3f left_voxel = voxel, right_voxel = voxel;
@@ -312,6 +316,9 @@ public:
         std::vector<Ref> left, right;
         classify_and_clip(mesh_, refs, best, left_voxel, right_voxel, config_.clip, left, right);
         std::vector<Ref>().swap(refs);  // the parent's list is no longer needed: free it now
+        const double children = double(std::max<std::size_t>(left.size() + right.size(), 1));
+        const double left_share = share * double(left.size()) / children;
+        const double right_share = share - left_share;
 
         const std::size_t self = out.nodes.size();
         if (self >= KdNode::max_index) throw std::length_error("kd-tree: more than 2^30 nodes");
@@ -324,13 +331,13 @@ public:
             std::thread worker([&] {
                 try {
                     Scratch worker_scratch;
-                    build_node(right, right_voxel, depth + 1, above, worker_scratch);
+                    build_node(right, right_voxel, depth + 1, right_share, above, worker_scratch);
                 } catch (...) {
                     error = std::current_exception();
                 }
             });
             try {
-                build_node(left, left_voxel, depth + 1, out, scratch);
+                build_node(left, left_voxel, depth + 1, left_share, out, scratch);
             } catch (...) {
                 worker.join();
                 throw;
@@ -341,9 +348,9 @@ public:
             out.nodes[self] = KdNode::interior(best.axis, best.position, std::uint32_t(out.nodes.size()));
             out.append(above);
         } else {
-            build_node(left, left_voxel, depth + 1, out, scratch);
+            build_node(left, left_voxel, depth + 1, left_share, out, scratch);
             out.nodes[self] = KdNode::interior(best.axis, best.position, std::uint32_t(out.nodes.size()));
-            build_node(right, right_voxel, depth + 1, out, scratch);
+            build_node(right, right_voxel, depth + 1, right_share, out, scratch);
         }
     }
 
@@ -401,6 +408,7 @@ private:
     const Mesh& mesh_;
     const SweepConfig& config_;
     const int max_depth_;
+    BuildMonitor* monitor_;
     const CostModel cost_;
     std::atomic<int> spare_threads_;
 };
@@ -462,7 +470,7 @@ int SweepBuilder::default_max_depth(std::size_t triangles) {
     return std::min(KdTree::max_supported_depth, int(std::lround(8.0 + 1.3 * std::log2(n))));
 }
 
-KdTree SweepBuilder::build(Mesh mesh) const {
+KdTree SweepBuilder::build(Mesh mesh, BuildMonitor* monitor) const {
     check_config(config_);
     if (mesh.size() > ref_index_mask) throw std::length_error("kd-tree: at most 2^30 - 1 triangles are supported");
     const auto start = std::chrono::steady_clock::now();
@@ -471,10 +479,10 @@ KdTree SweepBuilder::build(Mesh mesh) const {
 
     std::vector<Ref> refs = root_references(mesh);
     const BBox3f bounds = refs.empty() ? BBox3f(Vec3f(0, 0, 0), Vec3f(0, 0, 0)) : root_voxel(refs);
-    BuildJob job(mesh, config_, max_depth);
+    BuildJob job(mesh, config_, max_depth, monitor);
     TreeOutput out;
     Scratch scratch;
-    job.build_node(refs, bounds, 0, out, scratch);
+    job.build_node(refs, bounds, 0, 1.0, out, scratch);
     out.nodes.shrink_to_fit();
     out.refs.shrink_to_fit();
 
