@@ -396,6 +396,25 @@ def test_shadow_far_from_origin_still_found():
     assert (in_shadow != in_shadow_ref).sum() <= 0.1 * in_shadow_ref.sum()
 
 
+@pytest.mark.parametrize("scale", [1e-4, 1e-2, 1e3])
+def test_shadow_kept_at_any_scene_scale(scale):
+    """The offset along L shrinks with small scenes: a blocker 1.5e-4 above a floor at scale 1e-4
+    still casts the same shadow as at scale 1 (a fixed 1e-3 would jump right over it)."""
+    v, t = floor_and_blocker()
+    cam1 = camera((0.0, -7.0, 6.0), (0, 0, 0), 48, 36)
+    base, uncertain = reference_render(v, t, *cam1, 48, 36, (0.3, 0.2, 4.0), shadows=True)
+    scaled = (v.astype(np.float64) * scale).astype(np.float32)
+    view = cam1[0].copy()
+    view[:3, 3] *= scale
+    proj = np.linalg.inv(perspective(0.9, 48 / 36, 0.1 * scale, 100.0 * scale))
+    image = render(kdcast.Scene(scaled, t), kdcast.KdTree(scaled, t), (view, proj), 48, 36,
+                   np.array([0.3, 0.2, 4.0]) * scale, shadows=True)
+    in_shadow_ref = np.isclose(base, AMBIENT * DEFAULT_DIFFUSE).all(-1)
+    in_shadow = np.isclose(image, AMBIENT * DEFAULT_DIFFUSE, rtol=1e-5).all(-1)
+    assert in_shadow_ref.sum() > 20
+    assert ((in_shadow != in_shadow_ref) & ~uncertain).sum() <= 0.05 * in_shadow_ref.sum()
+
+
 # ---------------------------------------------------------------------------------------------
 # With and without the kd-tree.
 

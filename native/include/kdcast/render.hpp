@@ -55,11 +55,13 @@ struct ImageView {
 // region pixels done; returning false cancels. Exceptions it throws stop the render and propagate.
 using ProgressPoll = std::function<bool(double fraction)>;
 
-// Where a shadow ray starts: the hit point moved towards the light by the course's 1e-3 (or more
-// far from the origin) and off the surface, on the light's side, by about 8 float32 ulps of the
-// point's magnitude. The hit point itself is computed in double from the corners, so the only
-// error left to clear is rounding the origin to float32: ~0.5 ulp. Keeping the offset that small
-// also keeps it far below any real gap between a surface and the geometry shadowing it.
+// Where a shadow ray starts. Off the surface, on the light's side, by about 8 float32 ulps of the
+// hit triangle's coordinates (shadow_offset_relative): the hit point itself is computed in double
+// from the corners, so what is left to clear is rounding the origin to float32 and the shadow
+// ray's own test against that triangle, both a few ulps of those coordinates; this is what keeps
+// surfaces far from the origin free of acne. Along L by the course's ε = 1e-3 in scenes of unit
+// size or larger, scaled down with scenes smaller than that (a fixed 1e-3 would jump over every
+// blocker of a millimetre-sized scene), and never less than the off-surface offset.
 constexpr double shadow_offset_along_light = 1e-3;
 constexpr double shadow_offset_relative = 1e-6;
 

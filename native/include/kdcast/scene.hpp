@@ -33,6 +33,8 @@ public:
             if (o >= materials_.size()) throw std::invalid_argument("triangle_object index outside the materials");
         if (!vertex_normals_.empty() && vertex_normals_.size() != mesh_.vertices().size())
             throw std::invalid_argument("vertex_normals needs one normal per vertex");
+        const BBox3f b = mesh_.bounds();
+        extent_ = b.empty() ? 0.0 : double(max_component(b.extent()));
         normals_.reserve(mesh_.size());
         for (std::size_t i = 0; i < mesh_.size(); ++i) {
             // The course's orientation, in double so slivers keep a clean direction.
@@ -46,6 +48,8 @@ public:
     std::size_t triangle_count() const { return mesh_.size(); }
     std::size_t object_count() const { return materials_.size(); }
     bool has_vertex_normals() const { return !vertex_normals_.empty(); }
+    // The largest side of the scene's bounding box: the scale offsets are measured against.
+    double extent() const { return extent_; }
 
     std::uint32_t object_of(std::size_t triangle) const { return triangle_object_[triangle]; }
     const Material& material_of(std::size_t triangle) const { return materials_[triangle_object_[triangle]]; }
@@ -78,6 +82,7 @@ private:
     std::vector<Material> materials_;
     std::vector<Vec3f> vertex_normals_;
     std::vector<Vec3f> normals_;
+    double extent_ = 0.0;
 };
 
 }  // namespace kdcast

@@ -74,8 +74,12 @@ private:
     // moving along L alone would not clear the surface under grazing light.
     bool in_shadow(std::size_t tri, const Vec3d& p, const Vec3d& l, double light_distance) const {
         if (!(light_distance > 0.0)) return false;
-        const double off_surface = shadow_offset_relative * max_component(abs(p));
-        const double along_light = std::max(shadow_offset_along_light, off_surface);
+        const TriangleVertices& c = scene_.mesh().corners(tri);
+        const double magnitude = std::max({max_component(abs(p)), double(max_component(abs(c.p0))),
+                                           double(max_component(abs(c.p1))), double(max_component(abs(c.p2)))});
+        const double off_surface = shadow_offset_relative * magnitude;
+        const double along_light =
+            std::max(shadow_offset_along_light * std::min(1.0, scene_.extent()), off_surface);
         const Vec3d ng(scene_.geometric_normal(tri));
         const double side = dot(ng, l) >= 0.0 ? 1.0 : -1.0;
         const Vec3d origin = p + l * along_light + ng * (side * off_surface);
