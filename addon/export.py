@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 import bpy
 import numpy as np
 
+from . import bulk
+
 # Object types Blender can turn into a mesh (curves, surfaces, text and metaballs via to_mesh()).
 MESH_LIKE_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
 # Custom property that marks objects kdcast created (boxes, highlights): never exported.
@@ -126,8 +128,7 @@ class _MeshArrays:
 
 def _mesh_arrays(mesh, want_normals, slot_count):
     vertex_count = len(mesh.vertices)
-    positions = np.empty(vertex_count * 3, np.float32)
-    mesh.vertices.foreach_get("co", positions)
+    positions = bulk.read_positions(mesh, np.empty(vertex_count * 3, np.float32))
     if hasattr(mesh, "calc_loop_triangles"):  # a no-op cache check where Blender keeps them
         mesh.calc_loop_triangles()
     loop_triangles = mesh.loop_triangles

@@ -4,6 +4,7 @@ never rendered, never exported, removed with their meshes."""
 import bpy
 import numpy as np
 
+from . import bulk
 from .export import OWNED_KEY
 
 
@@ -23,11 +24,11 @@ def mesh_object(coll, name, vertices, edges=None, triangles=None, color=(1.0, 1.
     mesh = bpy.data.meshes.new(name)
     vertices = np.asarray(vertices, np.float32).reshape(-1, 3)
     mesh.vertices.add(len(vertices))
-    mesh.vertices.foreach_set("co", vertices.ravel())
+    bulk.write_positions(mesh, vertices)
     if edges is not None and len(edges):
         edges = np.asarray(edges, np.int32).reshape(-1, 2)
         mesh.edges.add(len(edges))
-        mesh.edges.foreach_set("vertices", edges.ravel())
+        bulk.write_edges(mesh, edges)
     if triangles is not None and len(triangles):
         triangles = np.asarray(triangles, np.int32).reshape(-1, 3)
         count = len(triangles)

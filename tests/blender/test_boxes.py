@@ -47,6 +47,17 @@ def test_every_node_drawn_shrunk_by_depth(addon, built):
                                    0.99 ** level * (upper[nodes] - lower[nodes]),
                                    rtol=1e-5, atol=1e-6)
         assert obj.hide_render and len(obj.data.polygons) == 0
+        # The 12 edges of each box join two of its own corners that differ on one axis.
+        edges = np.empty(len(obj.data.edges) * 2, np.int32)
+        obj.data.edges.foreach_get("vertices", edges)
+        edges = edges.reshape(-1, 2)
+        assert np.all(edges[:, 0] // 8 == edges[:, 1] // 8)
+        np.testing.assert_array_equal(np.bincount(edges[:, 0] // 8), 12)
+        co = np.empty(len(obj.data.vertices) * 3, np.float32)
+        obj.data.vertices.foreach_get("co", co)
+        co = co.reshape(-1, 3)
+        differs = np.abs(co[edges[:, 0]] - co[edges[:, 1]]) > 0
+        np.testing.assert_array_equal(differs.sum(axis=1), 1)
     np.testing.assert_array_equal(scenes.snapshot(built["box"])[0], before[0])
 
 
