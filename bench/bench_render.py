@@ -11,7 +11,8 @@ the centre 201x201 pixels, region=...) and the full 1280x720 frame; in every sha
 kd-tree and with brute force. Brute force runs only where a small probe predicts it finishes
 within --brute-limit seconds a frame; otherwise the record says "skipped" with the prediction.
 
-Frame times are kdcast.render's own seconds, the best of --repeat runs. With 1 thread the process
+Frame times are kdcast.render's own seconds, the best of --repeat runs (at least 10 for the cheap
+201x201 frames). With 1 thread the process
 CPU time is recorded too: on a shared machine it is the cleaner number. Prints a table, the
 issue's targets next to the measured values, and writes everything as JSON. Nothing asserts.
 """
@@ -196,7 +197,9 @@ def run_scene(size, args, cam):
     records = []
     for view, region in VIEWS.items():
         pixels = (region[2] - region[0]) * (region[3] - region[1]) if region else WIDTH * HEIGHT
-        repeat = args.repeat if pixels < 100_000 else max(1, args.repeat - 1)
+        # Small frames are cheap: take the best of many so a moment of load on a shared machine
+        # does not decide the number.
+        repeat = max(args.repeat, 10) if pixels < 100_000 else args.repeat
         rays = camera_rays(cam, region)
         for threads in THREADS:
             seconds, cpu = time_intersect(tree, rays, threads, repeat)
