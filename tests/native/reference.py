@@ -82,6 +82,11 @@ class PairGeometry:
         det_perp = np.abs(det) / dir_len
         with np.errstate(divide="ignore", invalid="ignore"):
             kappa = (2.0 * reach * (pa + pb + pc) + pa * pb + pb * pc + pc * pa) / det_perp
+        # Barycentrics are ratios of those edge functions: their error grows as the projected
+        # area (area x cosine) shrinks, i.e. for thin triangles and grazing rays.
+        longest = np.max(np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2), axis=1)[None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.bary_tol = 1e-6 + 64.0 * FLOAT32_EPS * reach * longest / np.maximum(normal_len * cosine, 1e-300)
         kappa = np.where(det_perp > 0, kappa, 0.0)  # det == 0 pairs are never hits (margin -inf)
         # t is that sum's weighted corner depths over the sum: its error scales with the corners'
         # reach along the ray (t units), not with t, which cancels to ~0 for a ray starting on it.
@@ -137,7 +142,7 @@ class Reference:
         g = PairGeometry(self.corners[tris], self.origins[rays], self.directions[rays])
         # Keep the diagonal: ray i against its own triangle i.
         idx = np.arange(len(rays))
-        for name in ("margin", "t", "u", "v", "margin_tol", "t_tol"):
+        for name in ("margin", "t", "u", "v", "margin_tol", "t_tol", "bary_tol"):
             setattr(g, name, getattr(g, name)[idx, idx])
         return g
 
@@ -169,9 +174,9 @@ class Reference:
                                 f"{self.sure_triangle[i]} is surely hit nearer, at t={self.sure_t[i]!r}")
             if u is not None and v is not None:
                 u_k, v_k = np.asarray(u, dtype=np.float64)[rays], np.asarray(v, dtype=np.float64)[rays]
-                # Barycentrics are checked where the hit is clearly inside (well-conditioned).
+                # Barycentrics are checked where the hit is clearly inside the triangle.
                 clear = (g.margin > g.margin_tol) & ~bad_pair
-                bary_bad = clear & ((np.abs(u_k - g.u) > 1e-3) | (np.abs(v_k - g.v) > 1e-3))
+                bary_bad = clear & ((np.abs(u_k - g.u) > g.bary_tol) | (np.abs(v_k - g.v) > g.bary_tol))
                 for k in np.flatnonzero(bary_bad):
                     i = rays[k]
                     problems.append(f"ray {i}: barycentrics (u, v) = ({u_k[k]}, {v_k[k]}) but the reference has "

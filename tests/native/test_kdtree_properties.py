@@ -153,8 +153,27 @@ def test_hit_point_lies_on_ray_and_triangle(seed, params):
     u = np.asarray(hits.u, dtype=np.float64)[hit, None]
     v = np.asarray(hits.v, dtype=np.float64)[hit, None]
     on_triangle = (1 - u - v) * corners[:, 0] + u * corners[:, 1] + v * corners[:, 2]
-    on_ray = origins[hit].astype(np.float64) + np.asarray(hits.t, dtype=np.float64)[hit, None] * directions[hit]
-    np.testing.assert_allclose(on_triangle, on_ray, atol=1e-4)
+    o, d = origins[hit].astype(np.float64), directions[hit].astype(np.float64)
+    on_ray = o + np.asarray(hits.t, dtype=np.float64)[hit, None] * d
+    # Compared in the two well-conditioned directions, so rays grazing a triangle (whose t is
+    # ill-conditioned along the ray) do not count: the barycentric point lies on the ray's line,
+    # and the point at t lies in the triangle's plane.
+    unit = d / np.linalg.norm(d, axis=1, keepdims=True)
+    off_line = on_triangle - o
+    off_line -= np.einsum("nk,nk->n", off_line, unit)[:, None] * unit
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    twice_area = np.linalg.norm(normal, axis=1)
+    normal /= twice_area[:, None]
+    off_plane = np.einsum("nk,nk->n", on_ray - corners[:, 0], normal)
+    # Barycentrics of thin triangles and grazing rays are ill-conditioned: the reference's bound.
+    ref = reference.Reference(vertices, triangles, origins[hit], directions[hit])
+    bary_tol = ref.pair(np.arange(hit.sum()), np.asarray(hits.triangle)[hit]).bary_tol
+    longest = np.max(np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2), axis=1)
+    assert np.all(np.linalg.norm(off_line, axis=1) < 2 * bary_tol * longest)
+    assert np.abs(off_plane).max() < 1e-5
+    # Unless the ray grazes the triangle, both are the same point.
+    steep = np.abs(np.einsum("nk,nk->n", unit, normal)) > 1e-2
+    np.testing.assert_allclose(on_triangle[steep], on_ray[steep], atol=1e-4)
     assert np.all((u >= 0) & (v >= 0) & (u + v <= 1 + 1e-6))
 
 
