@@ -332,12 +332,9 @@ def _transform(positions, normals, matrix):
     return world, n.astype(np.float32)
 
 
-def export_scene(depsgraph, *, smooth_normals=False, only=None):
-    """Export every rendered mesh-like object of ``depsgraph`` as SceneArrays.
-
-    ``only``: a set of original object names to restrict the export to (plain objects only),
-    e.g. the moving object during live collision detection.
-    """
+def export_scene(depsgraph, *, smooth_normals=False):
+    """Export every rendered mesh-like object of ``depsgraph`` as SceneArrays (vertex normals
+    only with ``smooth_normals``)."""
     start = time.perf_counter()
     view_layer = depsgraph.view_layer
     materials = _MaterialTable()
@@ -350,12 +347,10 @@ def export_scene(depsgraph, *, smooth_normals=False, only=None):
     for instance in depsgraph.object_instances:
         obj = instance.object
         if obj.type == "LIGHT":
-            if only is None and _instance_renders(instance, view_layer):
+            if _instance_renders(instance, view_layer):
                 lights.append(tuple(instance.matrix_world.translation))
             continue
         if obj.type not in MESH_LIKE_TYPES or not _instance_renders(instance, view_layer):
-            continue
-        if only is not None and (instance.is_instance or obj.original.name not in only):
             continue
         mesh_arrays, slot_materials = _instance_mesh(obj, mesh_cache, smooth_normals)
         if mesh_arrays is None or len(mesh_arrays.triangles) == 0:

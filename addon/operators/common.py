@@ -30,9 +30,8 @@ def settings_of(context):
     return context.scene.kdcast
 
 
-def export(context, *, smooth_normals=False, only=None):
-    depsgraph = context.evaluated_depsgraph_get()
-    return export_scene(depsgraph, smooth_normals=smooth_normals, only=only)
+def export(context, *, smooth_normals=False):
+    return export_scene(context.evaluated_depsgraph_get(), smooth_normals=smooth_normals)
 
 
 def tree_key(context):

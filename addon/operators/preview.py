@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 
 from .. import camera, native, session
-from ..preview_image import PREVIEW_IMAGE_NAME, show_in_image_editors, write_preview
+from ..preview_image import show_in_image_editors, write_preview
 from ..props import thread_count
 from .common import OperatorError, brute_force, redraw_areas, reported, scene_state, settings_of
 

@@ -1,7 +1,6 @@
 """Build tree: the session's tree is the one kdcast builds from the exported arrays."""
 
 import bpy
-import numpy as np
 import pytest
 
 import scenes

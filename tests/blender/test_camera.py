@@ -2,7 +2,6 @@
 
 import bpy
 import numpy as np
-import pytest
 
 import scenes
 from conftest import require_feature

@@ -2,7 +2,6 @@
 module as a message (drawn into a recording layout: `blender -b` has no real UI)."""
 
 import bpy
-import pytest
 
 import scenes
 
