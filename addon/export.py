@@ -278,10 +278,12 @@ def is_owned(obj):
 
 
 def updated_objects(depsgraph):
-    """Original names of the user objects (not kdcast's own) a depsgraph update changed."""
+    """Original names of the user objects (not kdcast's own) whose transform or geometry a
+    depsgraph update changed (selection and other flag changes do not count)."""
     names = set()
     for update in depsgraph.updates:
-        if isinstance(update.id, bpy.types.Object):
+        if isinstance(update.id, bpy.types.Object) and (update.is_updated_transform
+                                                        or update.is_updated_geometry):
             original = update.id.original
             if not is_owned(original):
                 names.add(original.name)

@@ -35,6 +35,12 @@ def _sweep_steps():
     return steps, None
 
 
+def _all_cores(module):
+    if module is not None and hasattr(module, "hardware_threads"):
+        return int(module.hardware_threads())
+    return os.cpu_count()
+
+
 def build_report(context):
     """The report of the session's tree and last preview renders, as a JSON-ready dict."""
     state = session.state()
@@ -70,7 +76,7 @@ def build_report(context):
         "smooth_normals": bool(state.smooth_normals if state.smooth_normals is not None
                                else settings.smooth_normals),
         # None means "all cores": report the number that actually ran.
-        "threads": threads if threads else os.cpu_count(),
+        "threads": threads if threads else _all_cores(module),
         "view": state.view_source,
         "sweep_steps": steps,
     })
