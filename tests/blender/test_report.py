@@ -31,6 +31,7 @@ def test_report_after_build_and_both_renders(addon, kdcast, tmp_path):
         assert report[key] == state.stats[key]
     assert report["blender_version"] == bpy.app.version_string
     assert report["pixels"] == 1200 and report["shading"] == "shadows"
+    assert report["threads"] == kdcast.hardware_threads()  # threads = 0: all cores
     assert report["fps_kdtree"] == pytest.approx(state.fps_kdtree)
     assert report["fps_brute"] == pytest.approx(state.fps_brute)
     steps = kdcast.sweep_steps()
@@ -64,3 +65,10 @@ def test_unwritable_path_is_a_clear_error(addon, tmp_path):
     (tmp_path / "taken").mkdir()
     with pytest.raises(RuntimeError, match="Cannot write the report"):
         bpy.ops.kdcast.write_report(json_path=str(tmp_path / "taken"))
+
+
+def test_report_threads_follow_the_setting(addon, kdcast):
+    scenes.cube()
+    bpy.context.scene.kdcast.threads = 1
+    bpy.ops.kdcast.build_tree()
+    assert addon.report.build_report(bpy.context)["threads"] == 1
