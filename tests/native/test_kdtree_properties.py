@@ -264,3 +264,19 @@ def test_negative_t_min_is_answered_right_or_refused(t_min):
                              t_min, None)
     np.testing.assert_array_equal(tree.occluded(origins, directions, np.inf, t_min=t_min),
                                   brute.occluded(origins, directions, np.inf, t_min=t_min))
+
+
+def test_deep_unbalanced_tree_is_traversed_correctly():
+    """Triangles at geometrically shrinking sizes and positions (2^-k) make the SAH peel off one
+    per level: a tree close to the depth limit, whose traversal stack must hold."""
+    k = np.arange(1, 70, dtype=np.float64)
+    x0, zero = 2.0 ** -k, np.zeros_like(k)
+    corners = np.stack([np.stack([x0, zero, zero], 1), np.stack([1.5 * x0, x0, zero], 1),
+                        np.stack([x0, zero, x0], 1)], 1)
+    mesh = geometry.soup(corners)
+    tree = kdcast.KdTree(*mesh, max_depth=64, traversal_cost=0.5)
+    assert tree.stats["max_depth"] >= 40
+    rng = np.random.default_rng(0)
+    origins, directions = geometry.rays_at_triangles(rng, mesh, 5000, (0, 0, 0), (0.01, 0.01, 0.01))
+    assert_same_closest_hits(tree.intersect(origins, directions), kdcast.BruteForce(*mesh).intersect(origins, directions),
+                             mesh[0], mesh[1], origins, directions, 0.0, None)
