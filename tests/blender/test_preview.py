@@ -167,3 +167,17 @@ def test_background_render_matches_and_cancels(addon, render_scene):
     slow.start()
     slow._thread.join(timeout=60)
     assert slow.was_cancelled() and slow.result is None
+
+
+def test_preview_is_shown_in_an_open_image_editor(addon, render_scene):
+    windows = bpy.context.window_manager.windows
+    if not len(windows) or windows[0].screen is None:
+        pytest.fail("this Blender build has no window to hold an Image Editor")
+    area = windows[0].screen.areas[0]
+    old_type = area.type
+    area.type = "IMAGE_EDITOR"
+    try:
+        assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+        assert area.spaces.active.image == bpy.data.images["kdcast Preview"]
+    finally:
+        area.type = old_type
