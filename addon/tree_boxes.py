@@ -14,24 +14,12 @@ _BOX_EDGES = np.array([(a, a | (1 << axis)) for a in range(8) for axis in range(
                        if not a & (1 << axis)], np.int32)
 
 
-def leaf_mask(depth):
-    """Leaves of a tree whose boxes() lists nodes depth-first, parents first (preorder).
-
-    In preorder an interior node is followed directly by its first child (one level deeper); a
-    leaf is followed by a node at its own depth or shallower.
-    """
-    depth = np.asarray(depth)
-    leaf = np.ones(depth.shape[0], bool)
-    leaf[:-1] = depth[1:] != depth[:-1] + 1
-    return leaf
-
-
-def select_boxes(depth, min_depth, max_depth, leaves_only, leaves=None):
-    """Indices of the nodes to draw."""
+def select_boxes(depth, min_depth, max_depth, leaves_only, leaves):
+    """Indices of the nodes to draw; ``leaves`` is the tree's leaf_mask() in the same order."""
     depth = np.asarray(depth)
     keep = (depth >= min_depth) & (depth <= max_depth)
     if leaves_only:
-        keep &= leaf_mask(depth) if leaves is None else leaves
+        keep &= np.asarray(leaves, bool)
     return np.flatnonzero(keep)
 
 

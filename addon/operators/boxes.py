@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 
 from .. import owned
-from ..tree_boxes import leaf_mask, select_boxes, shrunk_wire_boxes
+from ..tree_boxes import select_boxes, shrunk_wire_boxes
 from .common import OperatorError, redraw_areas, reported, scene_state, settings_of
 
 BOXES_COLLECTION = "kdcast Boxes"
@@ -44,15 +44,8 @@ class KDCAST_OT_show_boxes(bpy.types.Operator):
         state = scene_state(context, smooth_normals=settings.smooth_normals)
         lower, upper, depth = state.tree.boxes()
         depth = np.asarray(depth)
-        leaves = None
-        if settings.boxes_leaves_only:
-            leaves = leaf_mask(depth)
-            if int(leaves.sum()) != int(state.stats["leaves"]):
-                raise OperatorError("Cannot tell leaves apart: boxes() is not in depth-first order "
-                                    "({} found, tree has {})".format(int(leaves.sum()),
-                                                                      state.stats["leaves"]))
         chosen = select_boxes(depth, settings.box_min_depth, settings.box_max_depth,
-                              settings.boxes_leaves_only, leaves)
+                              settings.boxes_leaves_only, state.tree.leaf_mask())
         if len(chosen) > MAX_BOXES:
             raise OperatorError("{} boxes are too many to draw (limit {}): narrow the depth range "
                                 "or draw leaves only".format(len(chosen), MAX_BOXES))

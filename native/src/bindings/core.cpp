@@ -190,6 +190,15 @@ py::tuple boxes(const KdTree& tree) {
     return py::make_tuple(lower, upper, depth);
 }
 
+// Per node in boxes() order: whether it is a leaf.
+py::array_t<bool> leaf_mask(const KdTree& tree) {
+    py::array_t<bool> mask(py::ssize_t(tree.nodes().size()));
+    bool* m = mask.mutable_data();
+    std::size_t i = 0;
+    tree.for_each_node([&](std::uint32_t index, const BBox3f&, int) { m[i++] = tree.nodes()[index].is_leaf(); });
+    return mask;
+}
+
 // One entry per node in boxes() order: the leaf's triangle indices, or None for interior nodes.
 py::list leaf_triangles(const KdTree& tree) {
     py::list out;
@@ -303,7 +312,10 @@ void bind_core(py::module_& m) {
         .def("occluded", &occluded_batch<KdTree>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
              py::arg("t_min") = 0.0, py::arg("threads") = py::none(), py::arg("intersector") = "watertight",
              "Whether anything is hit with t in [t_min, t_max] (any hit, early exit).")
-        .def("boxes", &boxes, "(lower, upper, depth) of every node, parents before children.")
+        .def("boxes", &boxes,
+             "(lower, upper, depth) of every node in depth-first pre-order: a parent, then its whole\n"
+             "below subtree, then its above subtree.")
+        .def("leaf_mask", &leaf_mask, "bool per node in boxes() order: True for leaves.")
         .def("leaf_triangles", &leaf_triangles, "Per node in boxes() order: a leaf's triangle indices, None for interior nodes.")
         .def_static("default_max_depth", &SweepBuilder::default_max_depth, py::arg("triangles"),
                     "round(8 + 1.3 log2 N): the depth limit used when max_depth is None.")
