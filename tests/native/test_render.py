@@ -9,6 +9,7 @@ and are left out of the comparison (they are few, and counted).
 """
 import math
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -544,6 +545,30 @@ def test_progress_exception_propagates():
 
     with pytest.raises(RuntimeError, match="from the callback"):
         render(scene, tree, cam, 400, 300, (2, -2, 3), progress=boom)
+
+
+def test_render_releases_the_gil():
+    """Python keeps running on other threads while a frame renders (the add-on renders on a
+    worker thread and keeps Blender's UI responsive): the main thread is never stalled for a
+    large part of the frame, as it would be if the render held the GIL throughout."""
+    v, t = uv_sphere(32, 16)
+    scene, brute = kdcast.Scene(v, t), kdcast.BruteForce(v, t)
+    cam = camera((0, -4, 1), (0, 0, 0), 200, 150)
+    result = {}
+
+    def work():
+        result["seconds"] = kdcast.render(scene, brute, cam[0], cam[1], 200, 150, (2, -2, 3), shadows=True,
+                                          threads=1)[1]
+
+    worker = threading.Thread(target=work)
+    worker.start()
+    last, longest_stall = time.perf_counter(), 0.0
+    while worker.is_alive():
+        now = time.perf_counter()
+        longest_stall, last = max(longest_stall, now - last), now
+    worker.join()
+    assert result["seconds"] > 0.1, "frame too short to tell"
+    assert longest_stall < 0.5 * result["seconds"]
 
 
 def test_empty_scene_is_background():
