@@ -6,6 +6,7 @@ datablock "kdcast Preview".
 """
 
 import importlib
+import math
 import os
 import sys
 
@@ -117,19 +118,29 @@ def session_state():
     return addon_module("session").state()
 
 
+# kdcast.render hands out 16 x 16 pixel tiles to its threads: a probe needs a few per thread.
+RENDER_TILE = 16
+
+
+def thread_total(settings):
+    return settings.threads or os.cpu_count() or 1
+
+
 def estimate_brute_seconds(settings):
     """Seconds a full brute-force frame would take, from a small centred probe render.
 
     The linear list tests every triangle for every primary ray, so its cost per ray hardly
-    depends on where the ray goes: a 16 x 16 (8 x 8 for big scenes) probe scaled by the pixel
-    count is a fair estimate. The probe's numbers are then removed from the session so the report
-    never mistakes them for a measured frame. Returns (estimate, probe_pixels, probe_seconds).
+    depends on where the ray goes: a probe scaled by the pixel count is a fair estimate. The probe
+    covers two tiles per thread so it runs as parallel as the full frame. Its numbers are then
+    removed from the session so the report never mistakes them for a measured frame.
+    Returns (estimate, probe_pixels, probe_seconds).
     """
-    triangles = (session_state().stats or {}).get("triangles") or 0
     full_pixels = traced_pixels(settings)
-    side = 16 if triangles <= 200_000 else 8
+    side = RENDER_TILE * math.ceil(math.sqrt(2 * thread_total(settings)))
     side = min(side, settings.resolution_x, settings.resolution_y)
     saved_region = settings.region_size
+    if saved_region:
+        side = min(side, saved_region)
     settings.region_size = side
     try:
         probe_pixels = traced_pixels(settings)
