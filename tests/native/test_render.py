@@ -8,6 +8,8 @@ Pixels whose ray passes within rounding distance of a triangle edge may go eithe
 and are left out of the comparison (they are few, and counted).
 """
 import math
+import os
+import signal
 import threading
 import time
 
@@ -545,6 +547,22 @@ def test_progress_exception_propagates():
 
     with pytest.raises(RuntimeError, match="from the callback"):
         render(scene, tree, cam, 400, 300, (2, -2, 3), progress=boom)
+
+
+def test_ctrl_c_stops_a_long_render():
+    """SIGINT during a frame that would take many seconds raises KeyboardInterrupt within a poll
+    period or so, with or without a progress callback."""
+    v, t = uv_sphere(64, 32)
+    scene, brute = kdcast.Scene(v, t), kdcast.BruteForce(v, t)  # brute force: ~10 s for this frame
+    cam = camera((0, -4, 1), (0, 0, 0), 640, 480)
+    for progress in (None, lambda fraction: True):
+        timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
+        start = time.perf_counter()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            kdcast.render(scene, brute, cam[0], cam[1], 640, 480, (2, -2, 3), shadows=True, progress=progress)
+        timer.join()
+        assert time.perf_counter() - start < 3.0
 
 
 def test_render_releases_the_gil():

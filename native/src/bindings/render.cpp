@@ -236,22 +236,21 @@ py::tuple render(const py::handle& scene_obj, const py::handle& accel, const py:
     py::array_t<float> image({py::ssize_t(height), py::ssize_t(width), py::ssize_t(3)});
     const ImageView view{image.mutable_data(), int(width), int(height)};
 
-    ProgressPoll poll;
-    if (!progress.is_none()) {
-        py::object callback = py::reinterpret_borrow<py::object>(progress);
-        poll = [callback](double fraction) {
-            py::gil_scoped_acquire gil;
-            // Ctrl-C in a terminal stops the render too.
-            if (PyErr_CheckSignals() != 0) throw CallbackRaised{};
-            PyObject* result = PyObject_CallFunction(callback.ptr(), "d", fraction);
-            if (!result) throw CallbackRaised{};
-            // None (no answer) keeps going; False (or anything falsy) cancels.
-            const int keep = result == Py_None ? 1 : PyObject_IsTrue(result);
-            Py_DECREF(result);
-            if (keep < 0) throw CallbackRaised{};
-            return keep != 0;
-        };
-    }
+    // Polled even without a callback, so Ctrl-C stops a long frame (say, brute force on a big
+    // scene) instead of leaving the interpreter stuck until it ends.
+    py::object callback = py::reinterpret_borrow<py::object>(progress);
+    const ProgressPoll poll = [&callback](double fraction) {
+        py::gil_scoped_acquire gil;
+        if (PyErr_CheckSignals() != 0) throw CallbackRaised{};
+        if (callback.is_none()) return true;
+        PyObject* result = PyObject_CallFunction(callback.ptr(), "d", fraction);
+        if (!result) throw CallbackRaised{};
+        // None (no answer) keeps going; False (or anything falsy) cancels.
+        const int keep = result == Py_None ? 1 : PyObject_IsTrue(result);
+        Py_DECREF(result);
+        if (keep < 0) throw CallbackRaised{};
+        return keep != 0;
+    };
 
     bool completed = false;
     double seconds = 0.0;
