@@ -72,8 +72,9 @@ def assert_sane_hits(hits, triangles=len(F), t_min=0.0, t_max=INF):
     assert np.all((tri >= -1) & (tri < triangles))
     np.testing.assert_array_equal(tri < 0, np.isinf(t))
     hit = tri >= 0
-    lo = np.broadcast_to(np.float32(t_min), t.shape)[hit]
-    hi = np.broadcast_to(np.float32(t_max), t.shape)[hit]
+    with np.errstate(over="ignore"):  # bounds beyond float32 become +-inf, as in kdcast
+        lo = np.broadcast_to(np.asarray(t_min, np.float32), t.shape)[hit]
+        hi = np.broadcast_to(np.asarray(t_max, np.float32), t.shape)[hit]
     assert np.all((t[hit] >= lo) & (t[hit] <= hi))
     u, v = np.asarray(hits.u)[hit], np.asarray(hits.v)[hit]
     assert np.all(np.isfinite(u) & np.isfinite(v))
@@ -521,3 +522,42 @@ def test_sweep_trace_hostile_voxels(lower, upper):
         assert set(trace) >= {"events", "groups", "candidates", "best", "leaf_cost", "split"}
         assert trace["leaf_cost"] == pytest.approx(20.0 * len(F)) or trace["leaf_cost"] >= 0
     clear_or(lambda: kdcast.sweep_trace(V, F, lower, upper), check)
+
+
+INFINITE_T_XFAIL = pytest.mark.xfail(strict=True, reason=(
+    "core bug: when the watertight test's t overflows float32 (coordinates near 3.4e38) the hit is "
+    "reported with t = inf instead of being a miss (or the right t): BruteForce says triangle 0 at "
+    "t = inf, the kd-tree drops it, and the float64 answer is a hit at t = 0.021 (found by tests/fuzz)"))
+
+
+@INFINITE_T_XFAIL
+@pytest.mark.parametrize("vertices, origin, direction", [
+    ([[-3.4e38, 0.0, 0.0], [0.3125, 0.5, 0.5], [0.375, 1.0, 1.0]],
+     [0.2713603377342224, 0.8020435571670532, 0.8100297451019287],
+     [-0.9388531446456909, 0.036984942853450775, -0.34232574701309204]),
+    ([[-0.01302297, 0.00552292, -0.01866278], [0.9937223, 0.9946962, -0.00473877], [1.0113077, 1.0072206, 1.0085586]],
+     [1.0, 3.4e38, 0.877311349], [0.0, -1.0, 0.0]),
+], ids=["vertex-at-float-max", "origin-at-float-max"])
+def test_overflowing_t_is_not_a_hit_at_infinity(vertices, origin, direction):
+    o, d = np.array([origin]), np.array([direction])
+    answers = []
+    for accel in (kdcast.KdTree(vertices, [[0, 1, 2]]), kdcast.BruteForce(vertices, [[0, 1, 2]])):
+        hits = accel.intersect(o, d)
+        assert_sane_hits(hits, triangles=1)
+        answers.append((int(hits.triangle[0]), float(hits.t[0])))
+    assert answers[0] == answers[1], f"KdTree {answers[0]} but BruteForce {answers[1]}"
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "core bug: with t_min = -inf the kd-tree's closest hit is not the smallest t: on 9 triangles at "
+    "offset 1e4 (scale 1e-4) a ray starting on them gets t = -7.1e-9 from the tree but -1.3e-8 from "
+    "BruteForce (found by tests/fuzz; the traversal orders children by the origin's side, which is not "
+    "t order when the split plane lies behind the origin)"))
+def test_negative_t_min_tree_matches_brute_force_near_zero():
+    case = np.load(os.path.join(os.path.dirname(os.path.abspath(__file__)), "negative_t_min_case.npz"))
+    vertices, origin, direction = case["vertices"], case["origin"], case["direction"]
+    triangles = np.arange(len(vertices)).reshape(-1, 3)
+    brute = kdcast.BruteForce(vertices, triangles).intersect(origin, direction, t_min=-INF)
+    for params in ({}, dict(clip=False), dict(traversal_cost=1.0, intersection_cost=1.0)):
+        tree = kdcast.KdTree(vertices, triangles, **params).intersect(origin, direction, t_min=-INF)
+        assert tree.t[0] == brute.t[0], f"{params}: tree t={tree.t[0]!r}, brute force t={brute.t[0]!r}"
