@@ -689,3 +689,14 @@ def test_scene_defaults_and_properties():
     assert s.object_count == 4  # objects without materials get the default grey
     s = kdcast.Scene(v, t, object_diffuse=np.ones((5, 3)), vertex_normals=np.ones((6, 3)))
     assert (s.object_count, s.has_vertex_normals) == (5, True)
+
+
+def test_huge_object_index_without_materials_shares_the_default():
+    """Object indices only name objects; without material arrays they all share the grey default,
+    so an index near 2**31 needs no table of that size."""
+    v, t = ONE_TRIANGLE
+    scene = kdcast.Scene(v, t, triangle_object=[2 ** 31 - 1])
+    assert scene.object_count == 2 ** 31
+    cam = camera((0.3, -2.5, 3.0), (0, 0, 0), 16, 16)
+    image = render(scene, kdcast.KdTree(v, t), cam, 16, 16, (1, -1, 2))
+    np.testing.assert_array_equal(image, render(kdcast.Scene(v, t), kdcast.KdTree(v, t), cam, 16, 16, (1, -1, 2)))

@@ -1,6 +1,7 @@
 // What the renderer needs beyond the accelerator: per-object materials, the triangle -> object
 // map, the course's geometric normals and (optionally) vertex normals for smooth shading.
 #pragma once
+#include <algorithm>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -20,8 +21,9 @@ struct Material {
 class Scene {
 public:
     // Arrays must already be validated (indices in range, finite values); the bindings check them.
-    // triangle_object may be empty (every triangle belongs to object 0); vertex_normals may be
-    // empty (no smooth shading) or hold one normal per vertex.
+    // triangle_object may be empty (every triangle belongs to object 0). materials holds one
+    // material per object, or a single one every object shares (so a large object index needs
+    // no table). vertex_normals may be empty (no smooth shading) or hold one normal per vertex.
     Scene(Mesh mesh, std::vector<std::uint32_t> triangle_object, std::vector<Material> materials,
           std::vector<Vec3f> vertex_normals)
         : mesh_(std::move(mesh)), triangle_object_(std::move(triangle_object)), materials_(std::move(materials)),
@@ -29,8 +31,13 @@ public:
         if (materials_.empty()) materials_.push_back(Material{});
         if (triangle_object_.empty()) triangle_object_.assign(mesh_.size(), 0u);
         if (triangle_object_.size() != mesh_.size()) throw std::invalid_argument("triangle_object needs one entry per triangle");
-        for (std::uint32_t o : triangle_object_)
-            if (o >= materials_.size()) throw std::invalid_argument("triangle_object index outside the materials");
+        std::size_t objects = materials_.size();
+        for (std::uint32_t o : triangle_object_) {
+            if (materials_.size() > 1 && o >= materials_.size())
+                throw std::invalid_argument("triangle_object index outside the materials");
+            objects = std::max<std::size_t>(objects, std::size_t(o) + 1);
+        }
+        object_count_ = objects;
         if (!vertex_normals_.empty() && vertex_normals_.size() != mesh_.vertices().size())
             throw std::invalid_argument("vertex_normals needs one normal per vertex");
         const BBox3f b = mesh_.bounds();
@@ -46,13 +53,15 @@ public:
 
     const Mesh& mesh() const { return mesh_; }
     std::size_t triangle_count() const { return mesh_.size(); }
-    std::size_t object_count() const { return materials_.size(); }
+    std::size_t object_count() const { return object_count_; }
     bool has_vertex_normals() const { return !vertex_normals_.empty(); }
     // The largest side of the scene's bounding box: the scale offsets are measured against.
     double extent() const { return extent_; }
 
     std::uint32_t object_of(std::size_t triangle) const { return triangle_object_[triangle]; }
-    const Material& material_of(std::size_t triangle) const { return materials_[triangle_object_[triangle]]; }
+    const Material& material_of(std::size_t triangle) const {
+        return materials_.size() == 1 ? materials_[0] : materials_[triangle_object_[triangle]];
+    }
 
     // normalize(cross(P2 - P0, P1 - P0)); zero for degenerate triangles (which never get hit).
     const Vec3f& geometric_normal(std::size_t triangle) const { return normals_[triangle]; }
@@ -83,6 +92,7 @@ private:
     std::vector<Vec3f> vertex_normals_;
     std::vector<Vec3f> normals_;
     double extent_ = 0.0;
+    std::size_t object_count_ = 1;
 };
 
 }  // namespace kdcast

@@ -10,6 +10,9 @@ namespace kdcast::bindings {
 
 namespace {
 
+// Arrays are converted with array_t's constructor, not ensure(): a failed conversion (say, a
+// MemoryError copying a huge strided view) then raises instead of handing back a null array.
+
 std::string type_name(const py::handle& obj) { return std::string(py::str(py::type::handle_of(obj).attr("__name__"))); }
 
 // The accelerator behind a KdTree or BruteForce argument; exactly one of the two is set.
@@ -35,7 +38,7 @@ std::vector<std::uint8_t> exclude_arg(const py::handle& obj, std::size_t triangl
     if (a.size() == 0) return mask;  // [] arrives as float64; an empty list excludes nothing
     require_kind(a, "exclude", "iu", "integer");
     if (a.ndim() != 1) throw py::value_error("exclude must be a 1-D array of triangle indices, got shape " + shape_string(a));
-    auto d = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
+    auto d = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>(a);
     for (py::ssize_t i = 0; i < d.shape(0); ++i) {
         const std::int64_t t = d.data()[i];
         if (t < 0 || t >= std::int64_t(triangles))
@@ -53,7 +56,7 @@ std::vector<TriangleVertices> query_arg(const py::handle& vertices, const py::ha
     if (t.size() == 0 && t.ndim() == 1) return {};  // [] : no query triangles
     require_kind(t, "query_triangles", "iu", "integer");
     require_rows3(t, "query_triangles", "F");
-    auto ti = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(t);
+    auto ti = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>(t);
     const std::int64_t n_verts = std::int64_t(verts.size());
     std::vector<TriangleVertices> out(std::size_t(ti.shape(0)));
     for (std::size_t i = 0; i < out.size(); ++i) {
@@ -75,7 +78,7 @@ Vec3d point_arg(const py::handle& obj, const char* name) {
     require_kind(a, name, "fiu", "floating-point");
     if (a.size() != 3 || a.ndim() > 2)
         throw py::value_error(std::string(name) + " must have 3 coordinates, got shape " + shape_string(a));
-    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>(a);
     const Vec3d p(d.data()[0], d.data()[1], d.data()[2]);
     for (int k = 0; k < 3; ++k)
         if (!std::isfinite(p[k])) throw py::value_error(std::string(name) + " has a NaN or infinite coordinate");

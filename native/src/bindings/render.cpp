@@ -13,6 +13,9 @@ namespace kdcast::bindings {
 
 namespace {
 
+// Arrays are converted with array_t's constructor, not ensure(): a failed conversion (say, a
+// MemoryError copying a huge strided view) then raises instead of handing back a null array.
+
 // Raised as kdcast.Cancelled when the progress callback returns False.
 struct RenderCancelled : std::runtime_error {
     using std::runtime_error::runtime_error;
@@ -40,7 +43,7 @@ Mat4 matrix_arg(const py::handle& obj, const char* name) {
     require_kind(a, name, "fiu", "floating-point");
     if (a.ndim() != 2 || a.shape(0) != 4 || a.shape(1) != 4)
         throw py::value_error(std::string(name) + " must be a 4x4 matrix, got shape " + shape_string(a));
-    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>(a);
     Mat4 m;
     for (int i = 0; i < 16; ++i) m.m[std::size_t(i)] = d.data()[i];
     return m;
@@ -51,7 +54,7 @@ Vec3d point_arg(const py::handle& obj, const char* name) {
     require_kind(a, name, "fiu", "floating-point");
     if (a.size() != 3 || a.ndim() > 2)
         throw py::value_error(std::string(name) + " must have 3 coordinates, got shape " + shape_string(a));
-    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>(a);
     const Vec3d p(d.data()[0], d.data()[1], d.data()[2]);
     for (int k = 0; k < 3; ++k) {
         if (std::isnan(p[k])) throw py::value_error(std::string(name) + " has a NaN coordinate");
@@ -78,7 +81,7 @@ std::vector<float> nonnegative_values(const py::handle& obj, const char* name) {
     py::array a = as_array(obj, name);
     require_kind(a, name, "fiu", "floating-point");
     if (a.ndim() != 1) throw py::value_error(std::string(name) + " must have shape (O,), got " + shape_string(a));
-    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>(a);
     std::vector<float> out(std::size_t(d.shape(0)));
     for (std::size_t i = 0; i < out.size(); ++i) {
         const double x = d.data()[i];
@@ -121,7 +124,7 @@ std::shared_ptr<Scene> make_scene(const py::handle& vertices, const py::handle& 
         if (a.ndim() != 1 || std::size_t(a.shape(0)) != mesh.size())
             throw py::value_error("triangle_object must have shape (" + std::to_string(mesh.size()) +
                                   ",) (one object index per triangle), got " + shape_string(a));
-        auto d = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
+        auto d = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>(a);
         tri_object.resize(mesh.size());
         std::int64_t largest = -1;
         for (std::size_t i = 0; i < tri_object.size(); ++i) {
@@ -139,8 +142,10 @@ std::shared_ptr<Scene> make_scene(const py::handle& vertices, const py::handle& 
         if (objects < 0) objects = largest + 1;
     }
     if (objects < 1) objects = 1;
-
-    std::vector<Material> materials(static_cast<std::size_t>(objects));
+    // Without material arrays every object is the same grey: one shared material, however large
+    // the object indices are.
+    const bool any_material = !diffuse.empty() || !specular.empty() || !roughness.empty();
+    std::vector<Material> materials(any_material ? static_cast<std::size_t>(objects) : std::size_t(1));
     for (std::size_t i = 0; i < materials.size(); ++i) {
         if (!diffuse.empty()) materials[i].diffuse = diffuse[i];
         if (!specular.empty()) materials[i].specular = specular[i];
