@@ -228,14 +228,9 @@ def test_no_shadow_acne(scale, offset):
                             f"{np.argwhere(acne)[:5].tolist()})"
 
 
-LEAK_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "renderer bug: the shadow ray starts max(1e-3, 1e-6 |p|) along L from the hit point, an absolute "
-    "1e-3 that skips over blockers nearer than 1e-3 to the surface, so at scene scale 1e-4 every "
-    "shadow vanishes (native/src/core/render.cpp in_shadow / shadow_offset_along_light)"))
-
-
-@pytest.mark.parametrize("scale, offset", [pytest.param(*c, marks=LEAK_XFAIL) if c[0] < 1e-2 else c
-                                           for c in SHADOW_CONFIGS], ids=[config_id(c) for c in SHADOW_CONFIGS])
+# A blocker nearer to the floor than a fixed 1e-3 offset (scale 1e-4 puts the sphere 4e-5 above
+# it) was skipped by the shadow ray until the offset was scaled with the scene (b6a14b2).
+@pytest.mark.parametrize("scale, offset", SHADOW_CONFIGS, ids=[config_id(c) for c in SHADOW_CONFIGS])
 def test_shadows_do_not_leak(scale, offset):
     truth, in_shadow = render_pair(scale, offset)
     shadow = truth == "shadow"

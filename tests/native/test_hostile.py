@@ -413,14 +413,9 @@ def test_hostile_scene_arguments(kwargs):
         kdcast.Scene(V, F, **kwargs)
 
 
-MATERIAL_TABLE_XFAIL = pytest.mark.xfail(strict=True, raises=MemoryError, reason=(
-    "renderer bug: without material arrays, Scene sizes its per-object material table from "
-    "max(triangle_object) + 1, so a 12-element triangle_object of 2**31 - 1 throws std::bad_alloc "
-    "(MemoryError), and 10**8 silently allocates gigabytes; indices beyond the given materials "
-    "should be refused or defaulted without a table"))
-
-
-@MATERIAL_TABLE_XFAIL
+# Without material arrays the object count comes from max(triangle_object) + 1: a 12-element
+# array of 2**31 - 1 once sized a 60 GB material table (std::bad_alloc); now a clear error or a
+# scene that renders.
 def test_huge_object_index_without_materials(tree):
     clear_or(lambda: kdcast.Scene(V, F, triangle_object=np.full(12, 2**31 - 1)),
              lambda s: assert_sane_image(render(s, tree)))
