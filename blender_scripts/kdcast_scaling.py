@@ -167,11 +167,12 @@ def describe(result):
     return ("{date}, {cpu}, {threads} thread(s), Blender {blender}; {width} × {height} frame, "
             "centred {region} × {region} region ({pixels} pixels), simple shading. FPS without the "
             "kd-tree is measured while a frame takes under {limit:g} s, otherwise extrapolated from "
-            "a small probe render and marked so.".format(
+            "a small probe render and marked so. Load average {load[0]:.2f} before, {load[1]:.2f} "
+            "after.".format(
                 date=result["date"], cpu=result["cpu"], threads=result["threads"],
                 blender=result["blender_version"], width=result["width"], height=result["height"],
                 region=result["region_size"], pixels=result["rows"][0]["pixels"],
-                limit=result["brute_limit_seconds"]))
+                limit=result["brute_limit_seconds"], load=result["load_average"]))
 
 
 def plot(json_path, out):
@@ -195,6 +196,8 @@ def run(args):
     headless.require_native()
     scene = bpy.context.scene
     goals = [goal for goal in GOALS if goal <= args.max_goal]
+    # Other work on the machine slows every number down: record how busy it was.
+    load_before = os.getloadavg()[0]
     rows = []
     for goal in goals:
         started = time.perf_counter()
@@ -216,6 +219,7 @@ def run(args):
         "width": args.width, "height": args.height, "region_size": args.region_size,
         "shading": "simple",
         "brute_limit_seconds": args.brute_limit,
+        "load_average": [load_before, os.getloadavg()[0]],
         "rows": rows,
     }
     paths = write_outputs(out, result)
