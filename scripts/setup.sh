@@ -2,8 +2,9 @@
 # Set-up shared by scripts/demo.sh and scripts/test.sh. Safe to run again: each step checks first
 # and does only what is missing, except the native build, which is incremental.
 #
-#   bash scripts/setup.sh              Blender, .venv, the kdcast module, the add-on's bundled copy
-#   bash scripts/setup.sh --with-bpy   also .venv-bpy45 and .venv-bpy50 (PyPI bpy 4.5 and 5.0.1)
+#   bash scripts/setup.sh           Blender, .venv, the kdcast module, the add-on's bundled copy
+#   bash scripts/setup.sh --tests   also what scripts/test.sh needs: pytest in Blender's Python and
+#                                   .venv-bpy45 / .venv-bpy50 with the PyPI bpy 4.5 and 5.0.1 wheels
 #
 # Environment: BLENDER=/path/to/blender picks a Blender; PYTHON=python3.11 picks the Python for the
 # venvs (the bpy wheels and Debian's Blender 3.4.1 both need 3.11). pip's own variables work too,
@@ -13,11 +14,11 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
-with_bpy=0
+for_tests=0
 for arg in "$@"; do
   case $arg in
-    --with-bpy) with_bpy=1 ;;
-    *) echo "usage: bash scripts/setup.sh [--with-bpy]" >&2; exit 2 ;;
+    --tests) for_tests=1 ;;
+    *) echo "usage: bash scripts/setup.sh [--tests]" >&2; exit 2 ;;
   esac
 done
 
@@ -35,8 +36,24 @@ fi
 blender=${BLENDER:-$(command -v blender || true)}
 [ -n "${BLENDER:-}" ] && [ ! -x "$BLENDER" ] && die "BLENDER=$BLENDER is not an executable file"
 
+# Which of numpy and pytest Blender's Python imports, and its version ("3.11 numpy pytest").
+blender_python() {
+  "$blender" -b --factory-startup --python-exit-code 1 --python-expr '
+import importlib.util, sys
+found = [name for name in ("numpy", "pytest") if importlib.util.find_spec(name)]
+print("KDCAST_PY=%d.%d %s" % (sys.version_info[0], sys.version_info[1], " ".join(found)))' \
+    2>/dev/null | sed -n 's/^KDCAST_PY=//p' || true
+}
+
 missing=()
-[ -z "$blender" ] && missing+=(blender python3-numpy python3-pytest)
+if [ -z "$blender" ]; then
+  missing+=(blender python3-numpy)
+  [ "$for_tests" = 1 ] && missing+=(python3-pytest)
+else
+  blender_info=$(blender_python)
+  [[ " $blender_info " == *" numpy "* ]] || missing+=(python3-numpy)
+  [ "$for_tests" = 1 ] && [[ " $blender_info " != *" pytest "* ]] && missing+=(python3-pytest)
+fi
 command -v "$python" >/dev/null || missing+=(python3)
 "$python" -c 'import ensurepip, venv' 2>/dev/null || missing+=(python3-venv)
 "$python" -c 'import os, sysconfig; assert os.path.isfile(os.path.join(sysconfig.get_paths()["include"], "Python.h"))' \
@@ -51,6 +68,7 @@ if [ ${#missing[@]} -gt 0 ]; then
     apt-get update -qq
     apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
     blender=${BLENDER:-$(command -v blender || true)}
+    [ -n "$blender" ] && blender_info=$(blender_python)
   else
     die "missing: ${missing[*]}
   On Debian/Ubuntu run:  sudo apt-get install ${missing[*]}
@@ -58,6 +76,11 @@ if [ ${#missing[@]} -gt 0 ]; then
   fi
 fi
 [ -n "$blender" ] || die "no blender on PATH after installing it; set BLENDER=/path/to/blender"
+[[ " $blender_info " == *" numpy "* ]] \
+  || die "$blender cannot import numpy: install python3-numpy (Debian's Blender uses the system Python)"
+if [ "$for_tests" = 1 ] && [[ " $blender_info " != *" pytest "* ]]; then
+  die "$blender cannot import pytest: install python3-pytest (Debian's Blender uses the system Python)"
+fi
 "$python" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' \
   || log "warning: $("$python" --version) is not Python 3.11: Debian's Blender 3.4.1 and the bpy wheels need 3.11"
 
@@ -86,14 +109,11 @@ install_kdcast .venv/bin/python
 
 # --- 4. The add-on's bundled copy of kdcast (addon/_vendor, ignored by git) ------------------
 .venv/bin/python blender_scripts/build_addon_zip.py --vendor-only >/dev/null
-blender_python=$("$blender" -b --factory-startup --python-exit-code 1 --python-expr \
-  'import sys, numpy; print("KDCAST_PY=%d.%d" % sys.version_info[:2])' 2>/dev/null \
-  | sed -n 's/^KDCAST_PY=//p' || true)
-[ -n "$blender_python" ] || die "$blender cannot import numpy: install python3-numpy (Debian's Blender uses the system Python)"
+blender_version=${blender_info%% *}
 venv_python=$(.venv/bin/python -c 'import sys; print("%d.%d" % sys.version_info[:2])')
-[ "$blender_python" = "$venv_python" ] \
-  || die "$blender runs Python $blender_python but .venv is $venv_python: the bundled kdcast would not import; set PYTHON=python$blender_python, delete .venv and run again"
-log "blender: $blender (Python $blender_python)"
+[ "$blender_version" = "$venv_python" ] \
+  || die "$blender runs Python $blender_version but .venv is $venv_python: the bundled kdcast would not import; set PYTHON=python$blender_version, delete .venv and run again"
+log "blender: $blender (Python $blender_version)"
 
 # --- 5. Optional: venvs with the PyPI bpy wheels --------------------------------------------
 bpy_venv() {  # folder, pip requirement, version prefix
@@ -110,7 +130,7 @@ EOF
   fi
   install_kdcast "$folder/bin/python"
 }
-if [ "$with_bpy" = 1 ]; then
+if [ "$for_tests" = 1 ]; then
   bpy_venv .venv-bpy45 "bpy==4.5.*" "4.5."
   bpy_venv .venv-bpy50 "bpy==5.0.1" "5.0.1"
 fi

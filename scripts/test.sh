@@ -12,7 +12,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
 started=$(date +%s)
-if ! bash scripts/setup.sh --with-bpy; then
+if ! bash scripts/setup.sh --tests; then
   echo "test: set-up failed (see above); no tests were run" >&2
   exit 1
 fi
