@@ -1,13 +1,13 @@
 """The built-in default scene: a few coloured objects on a floor, with GOAL setting the tessellation.
 
-Like the course framework, GOAL asks for "about this many triangles": the scene gets
-round(1.2 * GOAL) + 14 of them (GOAL=100 -> 134, 1000 -> 1214, ... 1M -> 1.2M), shared out between
-the objects below. It deliberately mixes densities, the case a kd-tree is for: a small, dense
+Like the course framework, GOAL asks for "about this many triangles": the scene gets about
+round(1.2 * GOAL) + 14 of them, shared out between the objects below (whole segment counts round it:
+GOAL=100 -> 134, 1000 -> 1,210, 10k -> 12,014, 1M -> 1,200,196). It deliberately mixes densities, the case a kd-tree is for: a small, dense
 "Core" sphere (half of all triangles) sits in the hole of a large, sparse "Ring" torus, next to a
 medium "Ball", a "Pillar" ellipsoid, a 12-triangle "Crate" and a 2-triangle "Floor".
 
 `build_goal_scene(goal)` works in `blender -b` and with the bpy wheels; meshes are generated with
-numpy and handed to Blender with foreach_set, so even GOAL=1M takes about a second.
+numpy and handed to Blender with foreach_set, so even GOAL=1M takes about two seconds.
 """
 
 import math
