@@ -59,10 +59,14 @@ fi
 
 log "running pytest $* (hypothesis profile 'sanitize', $examples examples)"
 # detect_leaks=0: CPython itself "leaks" interned objects at exit. abort_on_error / halt_on_error:
-# the first report kills the process, so pytest cannot swallow it.
+# the first report kills the process, so pytest cannot swallow it. allocator_may_return_null=1:
+# an impossible malloc (the hostile-size tests ask for terabytes) returns NULL as it does without
+# ASan (numpy then raises MemoryError). ASan's operator new still aborts instead of throwing
+# std::bad_alloc; KDCAST_UNDER_ASAN=1 lets the one test that relies on bad_alloc skip itself.
 export LD_PRELOAD=$preload
-export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
+export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:allocator_may_return_null=1
 export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+export KDCAST_UNDER_ASAN=1
 export PYTHONPATH=$site${PYTHONPATH:+:$PYTHONPATH}
 export KDCAST_HYPOTHESIS_PROFILE=sanitize
 export KDCAST_FUZZ_SECONDS=${KDCAST_FUZZ_SECONDS:-10}

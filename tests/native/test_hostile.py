@@ -324,7 +324,9 @@ ENSURE_XFAIL = pytest.mark.xfail(strict=True, reason=(
     pytest.param("kdcast.KdTree(huge(np.float32), F)", marks=ENSURE_XFAIL, id="vertices"),
     pytest.param("kdcast.KdTree(V, as_strided(np.zeros(3, np.int16), shape=(2**31 - 1, 3), strides=(0, 2)))",
                  marks=ENSURE_XFAIL, id="triangles"),
-    pytest.param("tree.intersect(huge(np.float32), huge(np.float32))", id="rays"),
+    pytest.param("tree.intersect(huge(np.float32), huge(np.float32))", id="rays", marks=pytest.mark.skipif(
+        os.environ.get("KDCAST_UNDER_ASAN") == "1",
+        reason="under ASan (scripts/sanitize.sh) operator new aborts instead of throwing std::bad_alloc")),
     pytest.param("tree.intersect(O, D, t_max=huge(np.float32, 0))", marks=ENSURE_XFAIL, id="t_max"),
     pytest.param("kdcast.Scene(V, F, object_diffuse=huge(np.float32))", marks=ENSURE_XFAIL, id="materials"),
     pytest.param("kdcast.collide(tree, huge(np.float32), [[0, 1, 2]])", marks=ENSURE_XFAIL, id="collide"),
