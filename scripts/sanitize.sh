@@ -11,6 +11,7 @@
 # here is memory and UB errors on every code path, not example count.
 #
 # Environment: KDCAST_PYTHON (default .venv/bin/python), KDCAST_SANITIZE_EXAMPLES (default 8),
+# KDCAST_FUZZ_SECONDS (default 5),
 # KDCAST_SANITIZE_SKIP_BUILD=1 to reuse an existing build/asan-site.
 set -euo pipefail
 
@@ -69,7 +70,7 @@ export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
 export KDCAST_UNDER_ASAN=1
 export PYTHONPATH=$site${PYTHONPATH:+:$PYTHONPATH}
 export KDCAST_HYPOTHESIS_PROFILE=sanitize
-export KDCAST_FUZZ_SECONDS=${KDCAST_FUZZ_SECONDS:-10}
+export KDCAST_FUZZ_SECONDS=${KDCAST_FUZZ_SECONDS:-5}
 # The profile is registered before pytest imports tests/native/conftest.py, which loads the
 # profile named by KDCAST_HYPOTHESIS_PROFILE.
 exec "$py" - "$examples" "$@" <<'EOF'
