@@ -22,7 +22,7 @@ public:
         for (std::size_t i = 0; i < mesh_.size(); ++i) {
             if (mesh_.degenerate(i)) continue;
             Real t, u, v;
-            if (test(mesh_.corners(i), ray.tmin, tmax, t, u, v) && (!found || t < hit.t)) {
+            if (test(mesh_.corners(i), ray.tmin, tmax, t, u, v) && credible_hit(mesh_, i, ray, t) && (!found || t < hit.t)) {
                 hit.t = t; hit.u = u; hit.v = v; hit.triangle = std::int32_t(i);
                 tmax = t;
                 found = true;
@@ -38,7 +38,7 @@ public:
         for (std::size_t i = 0; i < mesh_.size(); ++i) {
             if (mesh_.degenerate(i)) continue;
             Real t, u, v;
-            if (test(mesh_.corners(i), ray.tmin, ray.tmax, t, u, v)) return true;
+            if (test(mesh_.corners(i), ray.tmin, ray.tmax, t, u, v) && credible_hit(mesh_, i, ray, t)) return true;
         }
         return false;
     }

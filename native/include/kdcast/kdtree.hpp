@@ -197,7 +197,7 @@ private:
             for (std::uint32_t i = 0; i < count; ++i) {
                 const std::uint32_t tri = refs[i];
                 Real t, u, v;
-                if (test(mesh_.corners(tri), ray.tmin, closest, t, u, v)) {
+                if (test(mesh_.corners(tri), ray.tmin, closest, t, u, v) && credible_hit(mesh_, tri, ray, t)) {
                     if (AnyHit) return true;
                     if (!found || t < closest || (t == closest && std::int32_t(tri) < hit->triangle)) {
                         closest = t;

@@ -30,6 +30,11 @@ struct SweepConfig {
     float empty_bonus = 0.8f;
     // Deepest allowed leaf; < 0 picks round(8 + 1.3 log2 N). Always clamped to the traversal stack.
     int max_depth = -1;
+    // Bound on reference growth: a split is refused when it would make the references along the
+    // path from the root more than this many times the triangles they started from. Triangles
+    // overlapping in one plane (or nearly) satisfy the SAH at every level, growing ~1.5x per level;
+    // this caps the whole tree at max_duplication * N references whatever the input.
+    float max_duplication = 8.0f;
     // Perfect splits: clip each triangle to the voxel before taking its bounds. Off: plain
     // triangle bounds (faster build, more references, more tests per ray).
     bool clip = true;

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 
 #include "kdcast/bbox.hpp"
 #include "kdcast/mesh.hpp"
@@ -60,14 +61,36 @@ inline bool intersect_watertight(const RayShearT<Real>& rs, const TriangleVertic
     if ((u < Real(0) || v < Real(0) || w < Real(0)) && (u > Real(0) || v > Real(0) || w > Real(0))) return false;
     const Real det = u + v + w;
     if (det == Real(0)) return false;
-    const Real az = rs.sz * a[rs.kz], bz = rs.sz * b[rs.kz], cz = rs.sz * c[rs.kz];
-    const Real t_scaled = u * az + v * bz + w * cz;
+    // t = (u az + v bz + w cz) sz / det, the sum taken before scaling by sz: it then stays within
+    // float32 for any direction length as long as positions stay within max_position (mesh.hpp).
+    // Folding sz into the reciprocal keeps the dependency chain as short as the paper's version.
+    const Real t_scaled = u * a[rs.kz] + v * b[rs.kz] + w * c[rs.kz];
+    const Real t = t_scaled * (rs.sz / det);
+    // t beyond the float range is no hit at "infinity": it is a hit too far away to represent.
+    if (!(t >= tmin && t <= tmax) || !std::isfinite(t)) return false;
     const Real inv_det = Real(1) / det;
-    const Real t = t_scaled * inv_det;
-    if (!(t >= tmin && t <= tmax)) return false;
     t_out = t;
     u_out = v * inv_det;  // weight of p1
     v_out = w * inv_det;  // weight of p2
+    return true;
+}
+
+// A hit must lie in the triangle's bounding box, up to the rounding of its own computation.
+// Each test rounds; for an ill-conditioned sliver (see Mesh::sliver) the rounding can report a
+// "hit" well away from the triangle. The kd-tree would never test the triangle there
+// (its leaves only cover the triangle's box), so without this check BruteForce and KdTree could
+// disagree; with it, both report only hits inside the box.
+template <class Real>
+inline bool hit_within_bounds(const TriangleVertices& tri, const Vec3<Real>& origin, const Vec3<Real>& direction,
+                              Real t) {
+    const Vec3<Real> p = origin + direction * t;
+    const Vec3<Real> p0(tri.p0), p1(tri.p1), p2(tri.p2);
+    const Vec3<Real> lo = min(p0, min(p1, p2)), hi = max(p0, max(p1, p2));
+    const Real scale = std::max(max_component(abs(origin)), std::max(max_component(abs(p)),
+                                                                     std::max(max_component(abs(lo)), max_component(abs(hi)))));
+    const Real tolerance = Real(16) * std::numeric_limits<Real>::epsilon() * scale;
+    for (int k = 0; k < 3; ++k)
+        if (p[k] < lo[k] - tolerance || p[k] > hi[k] + tolerance) return false;
     return true;
 }
 
@@ -104,7 +127,7 @@ struct MollerTrumboreTest {
         const float v = dot(direction, qvec) * inv_det;
         if (!(v >= 0.0f && u + v <= 1.0f)) return false;
         const float t = dot(e2, qvec) * inv_det;
-        if (!(t >= tmin && t <= tmax)) return false;
+        if (!(t >= tmin && t <= tmax) || !std::isfinite(t)) return false;
         t_out = t; u_out = u; v_out = v;
         return true;
     }
@@ -120,6 +143,14 @@ struct Float64Test {
         return intersect_watertight(shear, tri, tmin, tmax, t, u, v);
     }
 };
+
+// What both accelerators apply to a hit a test reported: a sliver's hit must lie in its box
+// (hit_within_bounds); a well-shaped triangle's rounding stays far inside that tolerance, so it
+// is not checked and the hot loop pays one byte load per reported hit.
+template <class Real>
+inline bool credible_hit(const Mesh& mesh, std::size_t tri, const RayT<Real>& ray, Real t) {
+    return !mesh.sliver(tri) || hit_within_bounds(mesh.corners(tri), ray.origin, ray.direction, t);
+}
 
 // Sutherland–Hodgman clip of a triangle against an axis-aligned box, in double precision.
 // Returns the bounds of the clipped polygon; an empty box when nothing of the triangle is inside.

@@ -51,7 +51,7 @@ std::vector<std::uint8_t> exclude_arg(const py::handle& obj, std::size_t triangl
 
 // query_vertices (V, 3) real and query_triangles (F, 3) integer -> the corners of each triangle.
 std::vector<TriangleVertices> query_arg(const py::handle& vertices, const py::handle& triangles) {
-    const std::vector<Vec3f> verts = to_vec3f(finite_rows3(vertices, "query_vertices", "V"));
+    const std::vector<Vec3f> verts = finite_points(vertices, "query_vertices", "V", max_position);
     py::array t = as_array(triangles, "query_triangles");
     if (t.size() == 0 && t.ndim() == 1) return {};  // [] : no query triangles
     require_kind(t, "query_triangles", "iu", "integer");

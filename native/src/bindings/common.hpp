@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <string>
 #include <vector>
@@ -25,10 +26,22 @@ inline std::string shape_string(const py::array& a) {
     return s + (a.ndim() == 1 ? ",)" : ")");
 }
 
+// A C-contiguous copy (or view) of `a` as T. array_t's constructor raises when numpy cannot make
+// the copy (MemoryError, a failing __array__); ensure() would return a null array instead.
+template <class T>
+py::array_t<T, py::array::c_style | py::array::forcecast> converted(const py::handle& a) {
+    return py::array_t<T, py::array::c_style | py::array::forcecast>(py::reinterpret_borrow<py::object>(a));
+}
+
 inline py::array as_array(const py::handle& obj, const char* name) {
     if (obj.is_none()) throw py::type_error(std::string(name) + " must be an array, got None");
     py::array a = py::array::ensure(obj);
-    if (!a) throw py::type_error(std::string(name) + " must be array-like");
+    if (!a) {
+        if (PyErr_Occurred() && !PyErr_ExceptionMatches(PyExc_TypeError) && !PyErr_ExceptionMatches(PyExc_ValueError))
+            throw py::error_already_set();  // MemoryError and the like: keep numpy's own error
+        PyErr_Clear();
+        throw py::type_error(std::string(name) + " must be array-like");
+    }
     return a;
 }
 
@@ -44,37 +57,48 @@ inline void require_rows3(const py::array& a, const char* name, const char* lett
         throw py::value_error(std::string(name) + " must have shape (" + letter + ", 3), got " + shape_string(a));
 }
 
-[[noreturn]] inline void bad_coordinate(const char* name, py::ssize_t row, double x) {
+constexpr double float32_max = double(std::numeric_limits<float>::max());
+
+inline std::string number_string(double x) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", x);
+    return buf;
+}
+
+[[noreturn]] inline void bad_coordinate(const char* name, py::ssize_t row, double x, double limit) {
     const std::string where = std::string(name) + "[" + std::to_string(row) + "]";
     if (std::isnan(x)) throw py::value_error(where + " has a NaN coordinate");
     if (std::isinf(x)) throw py::value_error(where + " has an infinite coordinate");
+    if (limit < float32_max)
+        throw py::value_error(where + " has a coordinate " + number_string(x) + " beyond +-" + number_string(limit) +
+                              ", the largest position kdcast traces without overflow");
     throw py::value_error(where + " is outside the float32 range");
 }
 
-// (N, 3) rows of T, checked finite and inside float32's range with one compare per value.
+// (N, 3) rows of T, checked finite and within +-limit with one compare per value.
 template <class T>
-std::vector<Vec3f> checked_rows3(const py::array& a, const char* name) {
-    auto d = py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(a);
+std::vector<Vec3f> checked_rows3(const py::array& a, const char* name, double limit = float32_max) {
+    auto d = converted<T>(a);
     const T* p = d.data();
-    const double limit = double(std::numeric_limits<float>::max());
     std::vector<Vec3f> out(std::size_t(d.shape(0)));
     for (py::ssize_t i = 0; i < d.shape(0); ++i) {
         const double x = double(p[3 * i]), y = double(p[3 * i + 1]), z = double(p[3 * i + 2]);
         // NaN fails every comparison, so this single test also catches it.
         if (!(std::abs(x) <= limit && std::abs(y) <= limit && std::abs(z) <= limit))
-            bad_coordinate(name, i, !(std::abs(x) <= limit) ? x : (!(std::abs(y) <= limit) ? y : z));
+            bad_coordinate(name, i, !(std::abs(x) <= limit) ? x : (!(std::abs(y) <= limit) ? y : z), limit);
         out[std::size_t(i)] = Vec3f(float(x), float(y), float(z));
     }
     return out;
 }
 
-// (N, 3) real array-like -> float32 points; NaN, Inf and values beyond float32 are errors.
-inline std::vector<Vec3f> finite_points(const py::handle& obj, const char* name, const char* letter) {
+// (N, 3) real array-like -> float32 points; NaN, Inf and values beyond +-limit are errors.
+inline std::vector<Vec3f> finite_points(const py::handle& obj, const char* name, const char* letter,
+                                        double limit = float32_max) {
     py::array a = as_array(obj, name);
     require_kind(a, name, "fiu", "floating-point");
     require_rows3(a, name, letter);
-    if (a.dtype().is(py::dtype::of<float>())) return checked_rows3<float>(a, name);
-    return checked_rows3<double>(a, name);
+    if (a.dtype().is(py::dtype::of<float>())) return checked_rows3<float>(a, name, limit);
+    return checked_rows3<double>(a, name, limit);
 }
 
 // The same checks, keeping float64 rows for callers that post-process them (materials, colours).
@@ -83,7 +107,7 @@ inline py::array_t<double, py::array::c_style> finite_rows3(const py::handle& ob
     py::array a = as_array(obj, name);
     require_kind(a, name, "fiu", "floating-point");
     require_rows3(a, name, letter);
-    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+    auto d = converted<double>(a);
     checked_rows3<double>(d, name);
     return d;
 }
@@ -97,13 +121,13 @@ inline std::vector<Vec3f> to_vec3f(const py::array_t<double, py::array::c_style>
 
 // vertices (V, 3) real, triangles (F, 3) integer with every index in [0, V).
 inline Mesh mesh_from_arrays(const py::handle& vertices, const py::handle& triangles) {
-    std::vector<Vec3f> verts = finite_points(vertices, "vertices", "V");
+    std::vector<Vec3f> verts = finite_points(vertices, "vertices", "V", max_position);
     py::array t = as_array(triangles, "triangles");
     require_kind(t, "triangles", "iu", "integer");
     require_rows3(t, "triangles", "F");
     if (t.shape(0) > py::ssize_t(std::numeric_limits<std::int32_t>::max()))
         throw py::value_error("triangles: at most 2^31 - 1 triangles are supported");
-    auto ti = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(t);
+    auto ti = converted<std::int64_t>(t);
     const std::int64_t* p = ti.data();
     const std::int64_t n_verts = std::int64_t(verts.size());
     std::vector<std::array<std::uint32_t, 3>> tris(std::size_t(ti.shape(0)));
@@ -125,7 +149,7 @@ inline std::vector<double> ray_bounds(const py::handle& obj, std::size_t count, 
     if (obj.is_none()) return out;
     py::array a = as_array(obj, name);
     require_kind(a, name, "fiu", "floating-point");
-    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+    auto d = converted<double>(a);
     if (d.ndim() == 0 || (d.ndim() == 1 && d.shape(0) == 1)) {
         std::fill(out.begin(), out.end(), d.data()[0]);
     } else if (d.ndim() == 1 && std::size_t(d.shape(0)) == count) {
@@ -143,28 +167,32 @@ inline std::vector<double> ray_bounds(const py::handle& obj, std::size_t count, 
 // One pass straight from the numpy buffers into rays: ray batches are large and this runs per query.
 template <class T, class Real>
 void fill_rays(const py::array& origins, const py::array& directions, std::vector<RayT<Real>>& rays) {
-    auto o = py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(origins);
-    auto d = py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(directions);
+    auto o = converted<T>(origins);
+    auto d = converted<T>(directions);
     const T* po = o.data();
     const T* pd = d.data();
-    const double limit = double(std::numeric_limits<float>::max());
     for (std::size_t i = 0; i < rays.size(); ++i) {
         double v[6];
         bool ok = true;
         for (int k = 0; k < 3; ++k) {
             v[k] = double(po[3 * i + k]);
             v[3 + k] = double(pd[3 * i + k]);
+            ok &= std::abs(v[k]) <= max_position && std::abs(v[3 + k]) <= float32_max;  // NaN fails too
         }
-        for (double x : v) ok &= std::abs(x) <= limit;  // NaN fails too
         if (!ok) {
-            for (int k = 0; k < 6; ++k)
-                if (!(std::abs(v[k]) <= limit)) bad_coordinate(k < 3 ? "origins" : "directions", py::ssize_t(i), v[k]);
+            for (int k = 0; k < 6; ++k) {
+                const double limit = k < 3 ? max_position : float32_max;
+                if (!(std::abs(v[k]) <= limit)) bad_coordinate(k < 3 ? "origins" : "directions", py::ssize_t(i), v[k], limit);
+            }
         }
         RayT<Real>& r = rays[i];
         r.origin = Vec3<Real>(Real(v[0]), Real(v[1]), Real(v[2]));
         r.direction = Vec3<Real>(Real(v[3]), Real(v[4]), Real(v[5]));
-        if (r.direction.x == Real(0) && r.direction.y == Real(0) && r.direction.z == Real(0))
-            throw py::value_error("directions[" + std::to_string(i) + "] has zero length");
+        if (!(max_component(abs(r.direction)) >= Real(min_direction))) {
+            if (r.direction.x == Real(0) && r.direction.y == Real(0) && r.direction.z == Real(0))
+                throw py::value_error("directions[" + std::to_string(i) + "] has zero length");
+            throw py::value_error("directions[" + std::to_string(i) + "] is too short to trace (largest component below 1e-30)");
+        }
     }
 }
 

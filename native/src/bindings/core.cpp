@@ -101,8 +101,10 @@ py::array_t<bool> occluded_batch(const Accel& accel, const py::handle& origins, 
 }
 
 SweepConfig make_config(double traversal_cost, double intersection_cost, double empty_bonus,
-                        const std::optional<int>& max_depth, bool clip, const py::handle& threads) {
+                        const std::optional<int>& max_depth, bool clip, const py::handle& threads,
+                        double max_duplication = SweepConfig().max_duplication) {
     SweepConfig c;
+    c.max_duplication = float(max_duplication);
     c.traversal_cost = float(traversal_cost);
     c.intersection_cost = float(intersection_cost);
     c.empty_bonus = float(empty_bonus);
@@ -127,8 +129,10 @@ SweepConfig make_config(double traversal_cost, double intersection_cost, double 
 
 std::shared_ptr<KdTree> build_tree(const py::handle& vertices, const py::handle& triangles, double traversal_cost,
                                    double intersection_cost, double empty_bonus, std::optional<int> max_depth,
-                                   bool clip, const py::handle& threads, const py::handle& progress) {
-    const SweepBuilder builder(make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads));
+                                   bool clip, const py::handle& threads, const py::handle& progress,
+                                   double max_duplication) {
+    const SweepBuilder builder(
+        make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads, max_duplication));
     if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
         throw py::type_error("progress must be a callable taking the finished fraction, or None");
     Mesh mesh = mesh_from_arrays(vertices, triangles);
@@ -296,8 +300,9 @@ void bind_core(py::module_& m) {
         .def(py::init(&build_tree), py::arg("vertices"), py::arg("triangles"), py::kw_only(),
              py::arg("traversal_cost") = 15.0, py::arg("intersection_cost") = 20.0, py::arg("empty_bonus") = 0.8,
              py::arg("max_depth") = py::none(), py::arg("clip") = true, py::arg("threads") = py::none(),
-             py::arg("progress") = py::none(),
-             "Builds the tree. progress(fraction) -> bool is called from this thread about every 40 ms;\n"
+             py::arg("progress") = py::none(), py::arg("max_duplication") = SweepConfig().max_duplication,
+             "Builds the tree. max_duplication bounds the references at that many per triangle.\n"
+             "progress(fraction) -> bool is called from this thread about every 40 ms;\n"
              "returning False stops the build and raises kdcast.Cancelled.")
         .def_property_readonly("stats", [](const KdTree& t) { return stats_dict(t.stats()); })
         .def_property_readonly("bounds", [](const KdTree& t) {

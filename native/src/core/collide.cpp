@@ -195,7 +195,7 @@ std::vector<std::int32_t> collide_many(const Accel& accel, const std::vector<Tri
 
 }  // namespace
 
-bool is_degenerate(const TriangleVertices& t) { return Mesh::is_zero_area(t); }
+bool is_degenerate(const TriangleVertices& t) { return Mesh::classify_shape(t) == Mesh::Shape::degenerate; }
 
 bool triangles_intersect(const TriangleVertices& a, const TriangleVertices& b) {
     if (is_degenerate(a) || is_degenerate(b)) return false;

@@ -60,6 +60,12 @@ inline float key_position(EventKey k) { return from_order_bits(std::uint32_t(k >
 inline EventType key_type(EventKey k) { return EventType((std::uint32_t(k) >> ref_index_bits) & 3u); }
 inline std::uint32_t key_ref(EventKey k) { return std::uint32_t(k) & ref_index_mask; }
 
+// References after a split per reference before it.
+inline double split_growth(const SplitCandidate& split, std::size_t n) {
+    if (!split.valid() || n == 0) return 1.0;
+    return double(split.n_left + split.n_planar + split.n_right) / double(n);
+}
+
 struct CostModel {
     double traversal, intersection, empty_bonus;
 
@@ -194,9 +200,13 @@ KDCAST_STEP_END(sweep)
 // ---------------------------------------------------------------------------------------------
 KDCAST_STEP_BEGIN(terminate)
 // Step 5. Split only when the best plane is cheaper than intersecting every triangle here
-// (C_V(best) < K_I * N), and never below the depth limit, so degenerate input always ends.
-bool should_terminate(const SplitCandidate& best, double leaf_cost, int depth, int max_depth) {
-    return depth >= max_depth || !best.valid() || !(best.cost < leaf_cost);
+// (C_V(best) < K_I * N), never below the depth limit, and never when the references along this
+// path would outgrow their triangles more than max_duplication times (`growth`: references per
+// original triangle after this split, a product along the path), so degenerate input always ends
+// with bounded depth and memory.
+bool should_terminate(const SplitCandidate& best, double leaf_cost, int depth, int max_depth, double growth,
+                      double max_duplication) {
+    return depth >= max_depth || !best.valid() || !(best.cost < leaf_cost) || growth > max_duplication;
 }
 KDCAST_STEP_END(terminate)
 
@@ -301,11 +311,15 @@ public:
           spare_threads_(resolve_threads(config.threads) - 1) {}
 
     // `share`: this node's part of the whole build, for progress (see BuildMonitor).
-    void build_node(std::vector<Ref>& refs, const BBox3f& voxel, int depth, double share, TreeOutput& out,
-                    Scratch& scratch) {
+    // `growth`: references per original triangle along the path to this node (1 at the root).
+    void build_node(std::vector<Ref>& refs, const BBox3f& voxel, int depth, double share, double growth,
+                    TreeOutput& out, Scratch& scratch) {
         if (monitor_ && monitor_->cancelled()) throw BuildCancelled();
         const SplitCandidate best = find_best_split(refs, voxel, scratch);
-        if (should_terminate(best, cost_.leaf_cost(refs.size()), depth, max_depth_)) {
+        // Clipping can only drop references, so the counts before it bound the children's.
+        const double child_growth = growth * split_growth(best, refs.size());
+        if (should_terminate(best, cost_.leaf_cost(refs.size()), depth, max_depth_, child_growth,
+                             config_.max_duplication)) {
             make_leaf(refs, out);
             if (monitor_) monitor_->add(share);
             return;
@@ -331,13 +345,13 @@ public:
             std::thread worker([&] {
                 try {
                     Scratch worker_scratch;
-                    build_node(right, right_voxel, depth + 1, right_share, above, worker_scratch);
+                    build_node(right, right_voxel, depth + 1, right_share, child_growth, above, worker_scratch);
                 } catch (...) {
                     error = std::current_exception();
                 }
             });
             try {
-                build_node(left, left_voxel, depth + 1, left_share, out, scratch);
+                build_node(left, left_voxel, depth + 1, left_share, child_growth, out, scratch);
             } catch (...) {
                 worker.join();
                 throw;
@@ -348,9 +362,9 @@ public:
             out.nodes[self] = KdNode::interior(best.axis, best.position, std::uint32_t(out.nodes.size()));
             out.append(above);
         } else {
-            build_node(left, left_voxel, depth + 1, left_share, out, scratch);
+            build_node(left, left_voxel, depth + 1, left_share, child_growth, out, scratch);
             out.nodes[self] = KdNode::interior(best.axis, best.position, std::uint32_t(out.nodes.size()));
-            build_node(right, right_voxel, depth + 1, right_share, out, scratch);
+            build_node(right, right_voxel, depth + 1, right_share, child_growth, out, scratch);
         }
     }
 
@@ -461,6 +475,7 @@ void check_config(const SweepConfig& c) {
     if (!positive(c.intersection_cost)) throw std::invalid_argument("intersection_cost must be a positive finite number");
     if (!(std::isfinite(c.empty_bonus) && c.empty_bonus > 0.0f && c.empty_bonus <= 1.0f))
         throw std::invalid_argument("empty_bonus must be in (0, 1]");
+    if (!(c.max_duplication >= 1.0f)) throw std::invalid_argument("max_duplication must be >= 1 (inf for no bound)");
 }
 
 }  // namespace
@@ -482,7 +497,7 @@ KdTree SweepBuilder::build(Mesh mesh, BuildMonitor* monitor) const {
     BuildJob job(mesh, config_, max_depth, monitor);
     TreeOutput out;
     Scratch scratch;
-    job.build_node(refs, bounds, 0, 1.0, out, scratch);
+    job.build_node(refs, bounds, 0, 1.0, 1.0, out, scratch);
     out.nodes.shrink_to_fit();
     out.refs.shrink_to_fit();
 
@@ -506,7 +521,8 @@ SweepTrace SweepBuilder::trace(const Mesh& mesh, const BBox3f& voxel) const {
     Scratch scratch;
     trace.best = job.find_best_split(refs, voxel, scratch, &trace);
     trace.leaf_cost = job.cost().leaf_cost(refs.size());
-    trace.split = !should_terminate(trace.best, trace.leaf_cost, 0, KdTree::max_supported_depth);
+    trace.split = !should_terminate(trace.best, trace.leaf_cost, 0, KdTree::max_supported_depth,
+                                    split_growth(trace.best, refs.size()), config_.max_duplication);
     return trace;
 }
 
