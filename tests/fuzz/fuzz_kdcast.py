@@ -178,39 +178,7 @@ def check_case(case: dict) -> None:
 # Known, reported bugs the fuzzer steps over (like a sanitizer's suppression list) so a short CI
 # run keeps looking for new ones. Each has an xfail(strict=True) reproducer in tests/native;
 # delete the entry when the bug is fixed. --strict turns them back into failures.
-def _hit_at_infinity(case, error):
-    """True when BruteForce reports a hit whose t is inf (a float32 overflow of t)."""
-    try:
-        brute = kdcast.BruteForce(case["vertices"], case["triangles"])
-        hits = brute.intersect(case["origins"], case["directions"], t_min=case["t_min"], t_max=case["t_max"])
-    except ACCEPTED_ERRORS:
-        return False
-    return bool(np.any((np.asarray(hits.triangle) >= 0) & np.isinf(hits.t)))
-
-
-def _beyond_safe_range(case, error):
-    """True when a vertex or ray origin lies beyond 1e12, where the triangle test overflows."""
-    big = [np.abs(np.asarray(case[k], np.float64)) for k in ("vertices", "origins")]
-    with np.errstate(invalid="ignore"):
-        return any(a.size and np.nanmax(np.where(np.isfinite(a), a, 0.0)) > 1e12 for a in big)
-
-
-KNOWN_BUGS = {
-    "float32 overflow beyond 1e12": (
-        "coordinates beyond ~1e12-1e13 overflow the watertight test's float32 products: hits are lost or "
-        "reported at t = 0 / t = inf, and BruteForce and the kd-tree disagree; "
-        "test_hostile.py::test_huge_coordinates_hit_or_are_refused",
-        _beyond_safe_range),
-    "hit with t = inf": (
-        "with coordinates near float32's limit (a vertex at -3.4e38, a ray origin at 3.4e38) the triangle test's "
-        "t overflows: BruteForce reports a hit with t = inf (the kd-tree drops it, so they also disagree); "
-        "test_hostile.py::test_overflowing_t_is_not_a_hit_at_infinity",
-        _hit_at_infinity),
-    "negative t_min order": (
-        "with t_min < 0 the kd-tree's closest hit is not always the smallest t (it can stop at a hit "
-        "nearer zero than BruteForce's); test_hostile.py::test_negative_t_min_tree_matches_brute_force_near_zero",
-        lambda case, error: "t differs" in str(error) and np.min(case["t_min"]) < 0),
-}
+KNOWN_BUGS = {}  # name -> (description, matches(case, error)); none known at present
 
 
 def known_bug(case, error):

@@ -355,15 +355,9 @@ DEGENERATE = {
     "one huge among 20k tiny": lambda rng: huge_among_tiny(rng, 20000),
     "mixed": lambda rng: geometry.combine(coincident(500), collinear_and_zero_area(rng, 500), long_slivers(rng, 500),
                                           geometry.grid_patch(10, (0, 0, 0.25), (1, 0, 0), (0, 1, 0))),
+    "200 overlapping in one plane": lambda rng: coplanar_overlapping(rng, 200),
 }
-
-COPLANAR_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "core bug: overlapping triangles all in one plane give a flat voxel whose children's surface "
-    "areas sum to the parent's, so every split looks cheaper than a leaf and the builder splits to "
-    "max_depth: 200 coplanar triangles -> 1600 references each (800 -> 22000 each, 17 s, 74 MB)"))
-DEGENERATE_CASES = [pytest.param(name) for name in DEGENERATE] + [
-    pytest.param("200 overlapping in one plane", marks=COPLANAR_XFAIL)]
-DEGENERATE["200 overlapping in one plane"] = lambda rng: coplanar_overlapping(rng, 200)
+DEGENERATE_CASES = list(DEGENERATE)
 
 
 def degenerate_rays(rng, mesh, n):
@@ -376,12 +370,6 @@ def degenerate_rays(rng, mesh, n):
     return np.concatenate([o1, o2, o3]), np.concatenate([d1, d2, d3])
 
 
-SLIVER_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "core bug: BruteForce reports hits of an ill-conditioned sliver (2000 long, 4e-6 wide) at points "
-    "0.1 away from it, outside its bounding box, where the kd-tree (which clips to the leaf's box) "
-    "misses: the two accelerators disagree (see test_sliver_hit_outside_its_box_tree_and_brute_force_agree)"))
-ANSWER_CASES = [pytest.param(name, marks=SLIVER_XFAIL) if name == "mixed" else pytest.param(name)
-                for name in DEGENERATE] + [pytest.param("200 overlapping in one plane")]
 
 
 @pytest.mark.parametrize("clip", [True, False], ids=["clip", "no-clip"])
@@ -400,7 +388,7 @@ def test_degenerate_mesh_build_is_bounded(name, clip):
 
 
 @pytest.mark.parametrize("clip", [True, False], ids=["clip", "no-clip"])
-@pytest.mark.parametrize("name", ANSWER_CASES)
+@pytest.mark.parametrize("name", DEGENERATE_CASES)
 def test_degenerate_mesh_answers_like_brute_force_and_reference(name, clip):
     rng = np.random.default_rng(zlib.crc32(name.encode()))
     mesh = DEGENERATE[name](rng)
@@ -418,7 +406,6 @@ def test_degenerate_mesh_answers_like_brute_force_and_reference(name, clip):
                              0.0, None)
 
 
-@pytest.mark.xfail(strict=True, reason="core bug: BruteForce hits a sliver outside its bounding box, KdTree does not")
 def test_sliver_hit_outside_its_box_tree_and_brute_force_agree():
     """Minimal reproducer of the disagreement found on the "mixed" degenerate mesh."""
     corners = np.array([[[-1000.0, 0.7932276129722595, 0.040248434990644455],

@@ -267,13 +267,9 @@ def test_large_coordinates_hit(scale):
         np.testing.assert_allclose(accel.intersect(o, d).t, expected, rtol=1e-6)
 
 
-HUGE_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "core bug: vertices up to float32's max are accepted, but the watertight test's float32 "
-    "products overflow beyond ~7e12 (cube root of FLT_MAX) from the ray origin and the hit is "
-    "silently lost: a triangle (s,0,0),(0,s,0),(0,0,s), s = 1e13, is missed by a ray from 0 along (1,1,1)"))
-
-
-@pytest.mark.parametrize("scale", [pytest.param(s, marks=HUGE_XFAIL) for s in (1e13, 1e20, 1e30, 3e38)])
+# Positions beyond kdcast's max_position (1e12) are refused: the watertight test's float32
+# products (three coordinate differences) would overflow and silently lose the hit.
+@pytest.mark.parametrize("scale", [1e13, 1e20, 1e30, 3e38])
 def test_huge_coordinates_hit_or_are_refused(scale):
     v, f, o, d, expected = centroid_ray_hit(scale)
     for accel in (kdcast.KdTree, kdcast.BruteForce):
@@ -313,23 +309,15 @@ def isolated(call, timeout=60):
     return proc.returncode, proc.stdout + proc.stderr
 
 
-ENSURE_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "bindings bug: py::array_t<T, forcecast>::ensure() returns a null array when the conversion "
-    "copy fails (here numpy's MemoryError, which ensure() clears) and the bindings dereference it: "
-    "segfault (native/src/bindings/common.hpp checked_rows3/ray_bounds/mesh_from_arrays, "
-    "render.cpp, collide.cpp)"))
-
-
 @pytest.mark.parametrize("call", [
-    pytest.param("kdcast.KdTree(huge(np.float32), F)", marks=ENSURE_XFAIL, id="vertices"),
-    pytest.param("kdcast.KdTree(V, as_strided(np.zeros(3, np.int16), shape=(2**31 - 1, 3), strides=(0, 2)))",
-                 marks=ENSURE_XFAIL, id="triangles"),
+    pytest.param("kdcast.KdTree(huge(np.float32), F)", id="vertices"),
+    pytest.param("kdcast.KdTree(V, as_strided(np.zeros(3, np.int16), shape=(2**31 - 1, 3), strides=(0, 2)))", id="triangles"),
     pytest.param("tree.intersect(huge(np.float32), huge(np.float32))", id="rays", marks=pytest.mark.skipif(
         os.environ.get("KDCAST_UNDER_ASAN") == "1",
         reason="under ASan (scripts/sanitize.sh) operator new aborts instead of throwing std::bad_alloc")),
-    pytest.param("tree.intersect(O, D, t_max=huge(np.float32, 0))", marks=ENSURE_XFAIL, id="t_max"),
-    pytest.param("kdcast.Scene(V, F, object_diffuse=huge(np.float32))", marks=ENSURE_XFAIL, id="materials"),
-    pytest.param("kdcast.collide(tree, huge(np.float32), [[0, 1, 2]])", marks=ENSURE_XFAIL, id="collide"),
+    pytest.param("tree.intersect(O, D, t_max=huge(np.float32, 0))", id="t_max"),
+    pytest.param("kdcast.Scene(V, F, object_diffuse=huge(np.float32))", id="materials"),
+    pytest.param("kdcast.collide(tree, huge(np.float32), [[0, 1, 2]])", id="collide"),
     pytest.param("kdcast.KdTree(V, as_strided(np.zeros(3, np.int32), shape=(2**31, 3), strides=(0, 4)))",
                  id="2^31 triangles"),
 ])
@@ -521,13 +509,6 @@ def test_sweep_trace_hostile_voxels(lower, upper):
     clear_or(lambda: kdcast.sweep_trace(V, F, lower, upper), check)
 
 
-INFINITE_T_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "core bug: when the watertight test's t overflows float32 (coordinates near 3.4e38) the hit is "
-    "reported with t = inf instead of being a miss (or the right t): BruteForce says triangle 0 at "
-    "t = inf, the kd-tree drops it, and the float64 answer is a hit at t = 0.021 (found by tests/fuzz)"))
-
-
-@INFINITE_T_XFAIL
 @pytest.mark.parametrize("vertices, origin, direction", [
     ([[-3.4e38, 0.0, 0.0], [0.3125, 0.5, 0.5], [0.375, 1.0, 1.0]],
      [0.2713603377342224, 0.8020435571670532, 0.8100297451019287],
@@ -536,20 +517,17 @@ INFINITE_T_XFAIL = pytest.mark.xfail(strict=True, reason=(
      [1.0, 3.4e38, 0.877311349], [0.0, -1.0, 0.0]),
 ], ids=["vertex-at-float-max", "origin-at-float-max"])
 def test_overflowing_t_is_not_a_hit_at_infinity(vertices, origin, direction):
+    """Found by tests/fuzz: near 3.4e38 the watertight test's t overflowed to a "hit" at t = inf.
+    Such positions are beyond max_position now: refused clearly, or answered alike by both."""
     o, d = np.array([origin]), np.array([direction])
     answers = []
-    for accel in (kdcast.KdTree(vertices, [[0, 1, 2]]), kdcast.BruteForce(vertices, [[0, 1, 2]])):
-        hits = accel.intersect(o, d)
-        assert_sane_hits(hits, triangles=1)
-        answers.append((int(hits.triangle[0]), float(hits.t[0])))
+    for make in (kdcast.KdTree, kdcast.BruteForce):
+        hits = clear_or(lambda: make(vertices, [[0, 1, 2]]).intersect(o, d),
+                        lambda hits: assert_sane_hits(hits, triangles=1))
+        answers.append(None if hits is None else (int(hits.triangle[0]), float(hits.t[0])))
     assert answers[0] == answers[1], f"KdTree {answers[0]} but BruteForce {answers[1]}"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "core bug: with t_min = -inf the kd-tree's closest hit is not the smallest t: on 9 triangles at "
-    "offset 1e4 (scale 1e-4) a ray starting on them gets t = -7.1e-9 from the tree but -1.3e-8 from "
-    "BruteForce (found by tests/fuzz; the traversal orders children by the origin's side, which is not "
-    "t order when the split plane lies behind the origin)"))
 def test_negative_t_min_tree_matches_brute_force_near_zero():
     case = np.load(os.path.join(os.path.dirname(os.path.abspath(__file__)), "negative_t_min_case.npz"))
     vertices, origin, direction = case["vertices"], case["origin"], case["direction"]
