@@ -295,6 +295,8 @@ def main(argv=None) -> int:
     parser.add_argument("--failures", default=os.path.join(tempfile.gettempdir(), "kdcast-fuzz-failures"),
                         help="where failing cases are saved")
     parser.add_argument("--strict", action="store_true", help="fail on the known bugs too")
+    parser.add_argument("--known-bug", metavar="NPZ", help="check one saved minimal reproducer "
+                        "(vertices, o, d: one ray, t_min = -inf) and say whether KdTree and BruteForce agree")
     parser.add_argument("--replay", help="a corpus directory or one .npz file to check instead of fuzzing")
     parser.add_argument("--write-seed-corpus", metavar="DIR", help="(re)write the seed corpus into DIR and exit")
     args = parser.parse_args(argv)
@@ -304,6 +306,14 @@ def main(argv=None) -> int:
             save_case(case, os.path.join(args.write_seed_corpus, f"{name}.npz"))
         print(f"fuzz: wrote {len(seed_corpus())} seed cases to {args.write_seed_corpus}")
         return 0
+    if args.known_bug:
+        with np.load(args.known_bug) as z:
+            v, o, d = z["vertices"], z["o"], z["d"]
+        f = np.arange(len(v)).reshape(-1, 3)
+        tree = kdcast.KdTree(v, f, traversal_cost=1.0, intersection_cost=1.0).intersect(o, d, t_min=-np.inf)
+        brute = kdcast.BruteForce(v, f).intersect(o, d, t_min=-np.inf)
+        print(f"KdTree t={tree.t[0]!r} triangle {tree.triangle[0]}; BruteForce t={brute.t[0]!r} triangle {brute.triangle[0]}")
+        return 0 if tree.t[0] == brute.t[0] else 1
     if args.replay:
         for path in corpus_files(args.replay):
             check_case(load_case(path))
