@@ -110,6 +110,17 @@ def test_a_given_blend_is_used(shadows_run, run_blender, tmp_path):
     assert report["triangles"] == read_report(shadows_run[0])["triangles"]
 
 
+def test_brdf_smooth_single_thread(run_blender, tmp_path):
+    out = str(tmp_path)
+    completed = run_blender(RUN, "--goal", 100, "--out", out, "--shading", "brdf", "--smooth",
+                            "--threads", 1, "--width", 32, "--height", 24, "--no-brute")
+    assert completed.returncode == 0, describe(completed)
+    report = read_report(out)
+    assert report["shading"] == "brdf" and report["smooth_normals"] is True
+    assert report["threads"] == 1
+    assert read_png(os.path.join(out, "preview.png")).shape == (24, 32, 3)
+
+
 def test_no_brute_and_region(run_blender, tmp_path):
     out = str(tmp_path)
     completed = run_blender(RUN, "--goal", 100, "--out", out, "--width", 64, "--height", 48,
