@@ -3,6 +3,7 @@
 # under a time limit, and print a summary. Exits non-zero when the set-up or any suite fails.
 #
 #   native        .venv pytest tests/native                    (the kdcast module)
+#   sanitize      tests/native again on an ASan + UBSan build  (scripts/sanitize.sh)
 #   headless      .venv pytest tests/headless                  (kdcast_run/kdcast_scaling in blender -b)
 #   blender-3.4   tests/blender inside Debian's Blender        (blender -b -P run_in_blender.py)
 #   goal-3.4      the GOAL scene tests inside the same Blender
@@ -37,6 +38,7 @@ suite() {  # name, time limit in seconds, command...
 }
 
 suite native 1800 .venv/bin/python -m pytest -q tests/native
+suite sanitize 1800 bash scripts/sanitize.sh
 suite headless 1200 .venv/bin/python -m pytest -q tests/headless
 suite blender-3.4 1200 "$blender" -b --factory-startup --python-exit-code 1 -P tests/blender/run_in_blender.py
 suite goal-3.4 600 "$blender" -b --factory-startup --python-exit-code 1 -P tests/headless/run_in_blender.py
