@@ -176,8 +176,8 @@ def check_case(case: dict) -> None:
 
 
 # Known, reported bugs the fuzzer steps over (like a sanitizer's suppression list) so a short CI
-# run keeps looking for new ones. Each has an xfail(strict=True) reproducer in tests/native;
-# delete the entry when the bug is fixed. --strict turns them back into failures.
+# run keeps looking for new ones. Each has a saved reproducer in tests/fuzz/known_bugs/, replayed as
+# an xfail(strict=True) test by tests/native/test_fuzz_corpus.py; delete both when the bug is fixed. --strict turns them back into failures.
 KNOWN_BUGS = {  # name -> (description, matches(case, error))
     "negative t_min order": (
         "with t_min < 0 the kd-tree's closest hit is not always the smallest t very near t = 0 (it can stop "

@@ -33,3 +33,14 @@ def test_fuzz_briefly(tmp_path):
     seconds = float(os.environ.get("KDCAST_FUZZ_SECONDS", "20"))
     result = fuzz_kdcast.fuzz(seconds, start_seed=0, failures=str(tmp_path), verbose=True)
     assert result["cases"] > 0
+
+
+KNOWN = os.path.join(FUZZ, "known_bugs")
+KNOWN_FILES = sorted(os.path.join(KNOWN, n) for n in os.listdir(KNOWN) if n.endswith(".npz")) if os.path.isdir(KNOWN) else []
+
+
+@pytest.mark.xfail(strict=True, reason="known bugs found by the fuzzer (fuzz_kdcast.KNOWN_BUGS): the kd-tree and "
+                                       "BruteForce disagree on these saved reproducers")
+@pytest.mark.parametrize("path", KNOWN_FILES, ids=[os.path.basename(p) for p in KNOWN_FILES])
+def test_known_bug_reproducer(path):
+    assert fuzz_kdcast.main(["--known-bug", path]) == 0
