@@ -176,16 +176,10 @@ def check_case(case: dict) -> None:
 
 
 # Known, reported bugs the fuzzer steps over (like a sanitizer's suppression list) so a short CI
-# run keeps looking for new ones. Each has a saved reproducer in tests/fuzz/known_bugs/, replayed as
-# an xfail(strict=True) test by tests/native/test_fuzz_corpus.py; delete both when the bug is fixed. --strict turns them back into failures.
-KNOWN_BUGS = {  # name -> (description, matches(case, error))
-    "negative t_min order": (
-        "with t_min < 0 the kd-tree's closest hit is not always the smallest t very near t = 0 (it can stop "
-        "at a hit nearer zero than BruteForce's): the fix in fc7c744 still misses the 18-triangle case "
-        "tests/fuzz/known_bugs/negative_t_min_order.npz (found at --seed 7252; check it with "
-        "python tests/fuzz/fuzz_kdcast.py --known-bug tests/fuzz/known_bugs/negative_t_min_order.npz)",
-        lambda case, error: "t differs" in str(error) and np.min(case["t_min"]) < 0),
-}
+# run keeps looking for new ones. Each has a saved reproducer in tests/fuzz/regressions/, replayed
+# by tests/native/test_fuzz_corpus.py (as a strict xfail until fixed, then as a plain regression test);
+# delete the entry when the bug is fixed. --strict turns them back into failures.
+KNOWN_BUGS = {}  # name -> (description, matches(case, error)); none known at present
 
 
 def known_bug(case, error):

@@ -35,12 +35,13 @@ def test_fuzz_briefly(tmp_path):
     assert result["cases"] > 0
 
 
-KNOWN = os.path.join(FUZZ, "known_bugs")
-KNOWN_FILES = sorted(os.path.join(KNOWN, n) for n in os.listdir(KNOWN) if n.endswith(".npz")) if os.path.isdir(KNOWN) else []
+REGRESSIONS = os.path.join(FUZZ, "regressions")
+REGRESSION_FILES = sorted(os.path.join(REGRESSIONS, n) for n in os.listdir(REGRESSIONS)
+                          if n.endswith(".npz")) if os.path.isdir(REGRESSIONS) else []
 
 
-@pytest.mark.xfail(strict=True, reason="known bugs found by the fuzzer (fuzz_kdcast.KNOWN_BUGS): the kd-tree and "
-                                       "BruteForce disagree on these saved reproducers")
-@pytest.mark.parametrize("path", KNOWN_FILES, ids=[os.path.basename(p) for p in KNOWN_FILES])
-def test_known_bug_reproducer(path):
+# Minimal reproducers of bugs the fuzzer found and that were fixed: they must stay fixed. A new
+# bug's reproducer can sit here as a strict xfail until its fix lands.
+@pytest.mark.parametrize("path", REGRESSION_FILES, ids=[os.path.basename(p) for p in REGRESSION_FILES])
+def test_fixed_bug_reproducer(path):
     assert fuzz_kdcast.main(["--known-bug", path]) == 0

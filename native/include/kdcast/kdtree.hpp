@@ -113,7 +113,8 @@ public:
 private:
     // Slab test against the root box: the segment [t0, t1] of the ray inside it.
     template <class Real>
-    bool clip_to_bounds(const RayT<Real>& ray, const Vec3<Real>& inv_dir, Real& t0, Real& t1) const {
+    bool clip_to_bounds(const RayT<Real>& ray, const Vec3<Real>& inv_dir, const Vec3<Real>& abs_error, Real& t0,
+                        Real& t1) const {
         t0 = ray.tmin;
         t1 = ray.tmax;
         for (int a = 0; a < 3; ++a) {
@@ -125,7 +126,7 @@ private:
             if (tf < t1) t1 = tf;
         }
         // Widen a little: the slab test rounds, and a hit on the root box's face must survive.
-        const Real slack = relative_slack<Real>() * std::max(std::abs(t0), std::abs(t1));
+        const Real slack = relative_slack<Real>() * std::max(std::abs(t0), std::abs(t1)) + max_component(abs_error);
         t0 = std::max(ray.tmin, t0 - slack);
         t1 = std::min(ray.tmax, t1 + slack);
         return t0 <= t1;
@@ -140,8 +141,17 @@ private:
         using Real = typename Test::Real;
         if (nodes_.empty()) return false;
         const Vec3<Real> inv_dir(Real(1) / ray.direction.x, Real(1) / ray.direction.y, Real(1) / ray.direction.z);
+        // A plane distance (split - o) / d rounds by about eps (|split| + |o|) / |d|, an absolute
+        // error that matters near t = 0 (rays starting on a surface, negative t_min), where the
+        // relative slack alone vanishes. Bounded per axis with the tree's largest coordinate.
+        const Real extent = Real(std::max(max_component(abs(bounds_.lower)), max_component(abs(bounds_.upper))));
+        Vec3<Real> abs_error;
+        for (int a = 0; a < 3; ++a)
+            abs_error[a] = ray.direction[a] == Real(0)  // that axis never bounds t (see the slab test)
+                               ? Real(0)
+                               : relative_slack<Real>() * (extent + std::abs(ray.origin[a])) * std::abs(inv_dir[a]);
         Real t_enter, t_exit;
-        if (!clip_to_bounds(ray, inv_dir, t_enter, t_exit)) return false;
+        if (!clip_to_bounds(ray, inv_dir, abs_error, t_enter, t_exit)) return false;
         const Test test(ray);
         struct Todo { std::uint32_t node; Real t0, t1; };
         Todo todo[max_supported_depth + 1];
@@ -180,7 +190,7 @@ private:
                 const std::uint32_t second = dir > Real(0) ? above : below;
                 // t_plane is rounded; widening both sides by a relative sliver keeps a hit that
                 // lies exactly on the plane inside both children's intervals.
-                const Real slack = relative_slack<Real>() * std::abs(t_plane);
+                const Real slack = relative_slack<Real>() * std::abs(t_plane) + abs_error[axis];
                 if (t_plane > t1 + slack) {
                     node_index = first;
                 } else if (t_plane < t0 - slack) {
