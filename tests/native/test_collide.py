@@ -363,7 +363,7 @@ def tree():
     (lambda t: kdcast.collide_sphere(t, (0, 0, 0), -1.0), ValueError, "radius must be a finite number >= 0"),
     (lambda t: kdcast.collide_sphere(t, (0, 0, 0), float("nan")), ValueError, "radius"),
     (lambda t: kdcast.collide_sphere(t, (0, 0), 1.0), ValueError, "center must have 3 coordinates"),
-    (lambda t: kdcast.collide_sphere(t, (0, np.inf, 0), 1.0), ValueError, "center has a NaN or infinite"),
+    (lambda t: kdcast.collide_sphere(t, (0, np.inf, 0), 1.0), ValueError, "center has an infinite coordinate"),
     (lambda t: kdcast.collide_box(t, (0, 2, 0), (1, 1, 1)), ValueError, "lower must be <= upper"),
     (lambda t: kdcast.collide_box(t, (0, 0, 0), (1, np.nan, 1)), ValueError, "upper has a NaN"),
 ])

@@ -73,18 +73,6 @@ std::vector<TriangleVertices> query_arg(const py::handle& vertices, const py::ha
     return out;
 }
 
-Vec3d point_arg(const py::handle& obj, const char* name) {
-    py::array a = as_array(obj, name);
-    require_kind(a, name, "fiu", "floating-point");
-    if (a.size() != 3 || a.ndim() > 2)
-        throw py::value_error(std::string(name) + " must have 3 coordinates, got shape " + shape_string(a));
-    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>(a);
-    const Vec3d p(d.data()[0], d.data()[1], d.data()[2]);
-    for (int k = 0; k < 3; ++k)
-        if (!std::isfinite(p[k])) throw py::value_error(std::string(name) + " has a NaN or infinite coordinate");
-    return p;
-}
-
 py::array_t<std::int32_t> to_numpy(const std::vector<std::int32_t>& hits) {
     py::array_t<std::int32_t> out(py::ssize_t(hits.size()));
     std::copy(hits.begin(), hits.end(), out.mutable_data());

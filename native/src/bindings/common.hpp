@@ -119,6 +119,21 @@ inline std::vector<Vec3f> to_vec3f(const py::array_t<double, py::array::c_style>
     return out;
 }
 
+// One point (3 coordinates, any shape holding 3 values), finite, as double.
+inline Vec3d point_arg(const py::handle& obj, const char* name) {
+    py::array a = as_array(obj, name);
+    require_kind(a, name, "fiu", "floating-point");
+    if (a.size() != 3 || a.ndim() > 2)
+        throw py::value_error(std::string(name) + " must have 3 coordinates, got shape " + shape_string(a));
+    auto d = converted<double>(a);
+    const Vec3d p(d.data()[0], d.data()[1], d.data()[2]);
+    for (int k = 0; k < 3; ++k) {
+        if (std::isnan(p[k])) throw py::value_error(std::string(name) + " has a NaN coordinate");
+        if (!std::isfinite(p[k])) throw py::value_error(std::string(name) + " has an infinite coordinate");
+    }
+    return p;
+}
+
 // vertices (V, 3) real, triangles (F, 3) integer with every index in [0, V).
 inline Mesh mesh_from_arrays(const py::handle& vertices, const py::handle& triangles) {
     std::vector<Vec3f> verts = finite_points(vertices, "vertices", "V", max_position);

@@ -229,12 +229,10 @@ const char* event_type_name(EventType t) {
 }
 
 BBox3f voxel_arg(const py::handle& lower, const py::handle& upper) {
-    const auto row = [](const py::handle& v, const char* name) {
-        py::array a = as_array(v, name);
-        if (a.size() != 3) throw py::value_error(std::string(name) + " must have 3 coordinates, got shape " + shape_string(a));
-        return finite_points(a.reshape({1, 3}), name, "1")[0];
-    };
-    const BBox3f box(row(lower, "voxel_lower"), row(upper, "voxel_upper"));
+    const Vec3d lo = point_arg(lower, "voxel_lower"), hi = point_arg(upper, "voxel_upper");
+    if (max_component(abs(lo)) > max_position || max_component(abs(hi)) > max_position)
+        throw py::value_error("voxel_lower and voxel_upper must lie within +-1e12");
+    const BBox3f box{Vec3f(lo), Vec3f(hi)};
     if (box.empty()) throw py::value_error("voxel_lower must not exceed voxel_upper on any axis");
     return box;
 }

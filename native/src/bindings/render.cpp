@@ -49,20 +49,6 @@ Mat4 matrix_arg(const py::handle& obj, const char* name) {
     return m;
 }
 
-Vec3d point_arg(const py::handle& obj, const char* name) {
-    py::array a = as_array(obj, name);
-    require_kind(a, name, "fiu", "floating-point");
-    if (a.size() != 3 || a.ndim() > 2)
-        throw py::value_error(std::string(name) + " must have 3 coordinates, got shape " + shape_string(a));
-    auto d = py::array_t<double, py::array::c_style | py::array::forcecast>(a);
-    const Vec3d p(d.data()[0], d.data()[1], d.data()[2]);
-    for (int k = 0; k < 3; ++k) {
-        if (std::isnan(p[k])) throw py::value_error(std::string(name) + " has a NaN coordinate");
-        if (!std::isfinite(p[k])) throw py::value_error(std::string(name) + " has an infinite coordinate");
-    }
-    return p;
-}
-
 // Optional (rows, 3) colours: finite and >= 0. Empty when None.
 std::vector<Vec3f> colour_rows(const py::handle& obj, const char* name) {
     if (obj.is_none()) return {};
