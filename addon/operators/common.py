@@ -67,7 +67,19 @@ def build_tree(kdcast, context, arrays):
     state = session.state()
     params = build_parameters(settings_of(context))
     start = time.perf_counter()
-    tree = kdcast.KdTree(arrays.vertices, arrays.triangles, **params)
+    # The build runs natively with the GIL released; the callback (on this, Blender's main
+    # thread) drives the cursor progress indicator so a long build is never silent.
+    # (Live collision handlers pass a scene-only context without a window manager.)
+    wm = getattr(context, "window_manager", None)
+    if wm is None:
+        tree = kdcast.KdTree(arrays.vertices, arrays.triangles, **params)
+    else:
+        wm.progress_begin(0.0, 1.0)
+        try:
+            tree = kdcast.KdTree(arrays.vertices, arrays.triangles, **params,
+                                 progress=lambda fraction: wm.progress_update(fraction) or True)
+        finally:
+            wm.progress_end()
     wall = time.perf_counter() - start
     state.scene_name = context.scene.name
     state.arrays = arrays
