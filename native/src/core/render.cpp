@@ -3,13 +3,8 @@
 
 #include <algorithm>
 #include <atomic>
-#include <chrono>
-#include <condition_variable>
-#include <exception>
-#include <mutex>
 #include <stdexcept>
 #include <string>
-#include <thread>
 
 #include "kdcast/thread_pool.hpp"
 
@@ -184,43 +179,23 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
         return true;
     }
 
-    // Workers render on their own threads; this thread only polls, so a UI callback (which may
-    // need a lock such as Python's GIL) never runs inside the hot loop.
-    std::mutex mutex;
-    std::condition_variable finished_cv;
-    bool finished = false;
-    std::exception_ptr worker_error;
-    std::thread runner([&] {
-        try {
-            parallel_for(tile_count, 1, settings.threads, render_tile_range);
-        } catch (...) {
-            worker_error = std::current_exception();
-        }
-        std::lock_guard<std::mutex> lock(mutex);
-        finished = true;
-        finished_cv.notify_one();
-    });
-    try {
-        for (;;) {
-            {
-                std::unique_lock<std::mutex> lock(mutex);
-                if (finished_cv.wait_for(lock, std::chrono::milliseconds(40), [&] { return finished; })) break;
-            }
-            const long long done = pixels_done.load(std::memory_order_relaxed);
-            // All pixels written but the workers not yet joined: leave 1.0 to the final call.
-            if (done >= region.pixels()) continue;
-            if (!poll(double(done) / total_pixels)) {
-                cancelled.store(true);
-                break;
-            }
-        }
-    } catch (...) {
-        cancelled.store(true);
-        runner.join();
-        throw;
-    }
-    runner.join();
-    if (worker_error) std::rethrow_exception(worker_error);
+    // Workers render on their own threads; this thread only polls (run_polled), so a UI callback
+    // (which may need a lock such as Python's GIL) never runs inside the hot loop.
+    run_polled([&] { parallel_for(tile_count, 1, settings.threads, render_tile_range); },
+               [&] {
+                   const long long done = pixels_done.load(std::memory_order_relaxed);
+                   // All pixels written but the workers not yet joined: leave 1.0 to the final call.
+                   if (done >= region.pixels()) return true;
+                   bool keep_going = false;
+                   try {
+                       keep_going = poll(double(done) / total_pixels);
+                   } catch (...) {
+                       cancelled.store(true);  // stop the workers before the error propagates
+                       throw;
+                   }
+                   if (!keep_going) cancelled.store(true);
+                   return keep_going;
+               });
     if (cancelled.load()) return false;
     // The last call reports completion; the image is done, so its answer cannot cancel anything.
     poll(1.0);
