@@ -110,6 +110,27 @@ public:
         }
     }
 
+    // Interval widening that covers the rounding of one ray–plane distance in Real.
+    template <class Real>
+    static constexpr Real relative_slack() { return sizeof(Real) == sizeof(float) ? Real(1e-6) : Real(1e-12); }
+
+    // Per-ray set-up every traversal shares: 1 / direction, the absolute rounding bound of a plane
+    // distance per axis, and the segment [t0, t1] of the ray inside the root box (false: misses it).
+    template <class Real>
+    bool ray_setup(const RayT<Real>& ray, Vec3<Real>& inv_dir, Vec3<Real>& abs_error, Real& t0, Real& t1) const {
+        if (nodes_.empty()) return false;
+        inv_dir = Vec3<Real>(Real(1) / ray.direction.x, Real(1) / ray.direction.y, Real(1) / ray.direction.z);
+        // A plane distance (split - o) / d rounds by about eps (|split| + |o|) / |d|, an absolute
+        // error that matters near t = 0 (rays starting on a surface, negative t_min), where the
+        // relative slack alone vanishes. Bounded per axis with the tree's largest coordinate.
+        const Real extent = Real(std::max(max_component(abs(bounds_.lower)), max_component(abs(bounds_.upper))));
+        for (int a = 0; a < 3; ++a)
+            abs_error[a] = ray.direction[a] == Real(0)  // that axis never bounds t (see the slab test)
+                               ? Real(0)
+                               : relative_slack<Real>() * (extent + std::abs(ray.origin[a])) * std::abs(inv_dir[a]);
+        return clip_to_bounds(ray, inv_dir, abs_error, t0, t1);
+    }
+
 private:
     // Slab test against the root box: the segment [t0, t1] of the ray inside it.
     template <class Real>
@@ -132,45 +153,41 @@ private:
         return t0 <= t1;
     }
 
-    // Interval widening that covers the rounding of one ray–plane distance in Real.
-    template <class Real>
-    static constexpr Real relative_slack() { return sizeof(Real) == sizeof(float) ? Real(1e-6) : Real(1e-12); }
-
     template <bool AnyHit, class Test>
     bool traverse(const RayT<typename Test::Real>& ray, HitT<typename Test::Real>* hit) const {
         using Real = typename Test::Real;
-        if (nodes_.empty()) return false;
-        const Vec3<Real> inv_dir(Real(1) / ray.direction.x, Real(1) / ray.direction.y, Real(1) / ray.direction.z);
-        // A plane distance (split - o) / d rounds by about eps (|split| + |o|) / |d|, an absolute
-        // error that matters near t = 0 (rays starting on a surface, negative t_min), where the
-        // relative slack alone vanishes. Bounded per axis with the tree's largest coordinate.
-        const Real extent = Real(std::max(max_component(abs(bounds_.lower)), max_component(abs(bounds_.upper))));
-        Vec3<Real> abs_error;
-        for (int a = 0; a < 3; ++a)
-            abs_error[a] = ray.direction[a] == Real(0)  // that axis never bounds t (see the slab test)
-                               ? Real(0)
-                               : relative_slack<Real>() * (extent + std::abs(ray.origin[a])) * std::abs(inv_dir[a]);
+        Vec3<Real> inv_dir, abs_error;
         Real t_enter, t_exit;
-        if (!clip_to_bounds(ray, inv_dir, abs_error, t_enter, t_exit)) return false;
+        if (!ray_setup(ray, inv_dir, abs_error, t_enter, t_exit)) return false;
         const Test test(ray);
+        // Per-axis ray constants as plain arrays: the hot loop indexes them by the node's axis.
+        const Real origin[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
+        const Real direction[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
+        const Real inverse[3] = {inv_dir.x, inv_dir.y, inv_dir.z};
+        const Real error[3] = {abs_error.x, abs_error.y, abs_error.z};
+        // Raw pointers and a local best hit: stores to *hit could otherwise alias the vectors'
+        // internals and force the compiler to reload them after every hit.
+        const KdNode* nodes = nodes_.data();
+        const std::uint32_t* all_refs = refs_.data();
+        const TriangleVertices* corners = mesh_.size() ? &mesh_.corners(0) : nullptr;
         struct Todo { std::uint32_t node; Real t0, t1; };
         Todo todo[max_supported_depth + 1];
         int todo_size = 0;
-        Real closest = ray.tmax;
-        bool found = false;
+        Real closest = ray.tmax, best_u = 0, best_v = 0;
+        std::int32_t best_triangle = -1;
         std::uint32_t node_index = 0;
         Real t0 = t_enter, t1 = t_exit;
         for (;;) {
             // A hit closer than this node's entry makes the node useless. Skip it rather than stop:
             // a ray lying in a split plane pushes both children with the same interval, so the
             // stack is not always ordered by entry distance.
-            const bool skip = !AnyHit && found && closest < t0;
-            const KdNode& node = nodes_[node_index];
+            const bool skip = !AnyHit && best_triangle >= 0 && closest < t0;
+            const KdNode node = nodes[node_index];
             if (!skip && !node.is_leaf()) {
                 const int axis = node.split_axis();
                 const Real split = node.split_position();
-                const Real o = ray.origin[axis];
-                const Real dir = ray.direction[axis];
+                const Real o = origin[axis];
+                const Real dir = direction[axis];
                 const std::uint32_t below = node_index + 1, above = node.above_child();
                 if (dir == Real(0)) {
                     // Parallel to the plane: the ray stays on its origin's side, or runs inside the
@@ -185,12 +202,12 @@ private:
                 }
                 // `first` is the child the ray is in just before it reaches the plane. Deciding by
                 // direction, not by the origin's side, keeps negative t_min correct.
-                const Real t_plane = (split - o) * inv_dir[axis];
+                const Real t_plane = (split - o) * inverse[axis];
                 const std::uint32_t first = dir > Real(0) ? below : above;
                 const std::uint32_t second = dir > Real(0) ? above : below;
                 // t_plane is rounded; widening both sides by a relative sliver keeps a hit that
                 // lies exactly on the plane inside both children's intervals.
-                const Real slack = relative_slack<Real>() * std::abs(t_plane) + abs_error[axis];
+                const Real slack = relative_slack<Real>() * std::abs(t_plane) + error[axis];
                 if (t_plane > t1 + slack) {
                     node_index = first;
                 } else if (t_plane < t0 - slack) {
@@ -203,16 +220,15 @@ private:
                 continue;
             }
             const std::uint32_t count = skip ? 0u : node.ref_count();
-            const std::uint32_t* refs = refs_.data() + node.first_ref();
+            const std::uint32_t* refs = all_refs + node.first_ref();
             for (std::uint32_t i = 0; i < count; ++i) {
                 const std::uint32_t tri = refs[i];
                 Real t, u, v;
-                if (test(mesh_.corners(tri), ray.tmin, closest, t, u, v) && credible_hit(mesh_, tri, ray, t)) {
+                if (test(corners[tri], ray.tmin, closest, t, u, v) && credible_hit(mesh_, tri, ray, t)) {
                     if (AnyHit) return true;
-                    if (!found || t < closest || (t == closest && std::int32_t(tri) < hit->triangle)) {
+                    if (best_triangle < 0 || t < closest || (t == closest && std::int32_t(tri) < best_triangle)) {
                         closest = t;
-                        hit->t = t; hit->u = u; hit->v = v; hit->triangle = std::int32_t(tri);
-                        found = true;
+                        best_u = u; best_v = v; best_triangle = std::int32_t(tri);
                     }
                 }
             }
@@ -222,7 +238,9 @@ private:
             t0 = todo[todo_size].t0;
             t1 = todo[todo_size].t1;
         }
-        return found;
+        if (best_triangle < 0) return false;
+        hit->t = closest; hit->u = best_u; hit->v = best_v; hit->triangle = best_triangle;
+        return true;
     }
 
     Mesh mesh_;

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "kdcast/bbox.hpp"
@@ -18,11 +19,14 @@
 namespace kdcast {
 
 // Per-ray constants of the watertight test, computed once per ray, used for every triangle.
+// The axes are kept as offsets into a triangle's nine floats and the origin is stored already
+// permuted, so the per-triangle code indexes plain arrays instead of branching on the axis.
 template <class Real>
 struct RayShearT {
     Vec3<Real> origin;
     int kx = 0, ky = 1, kz = 2;
     Real sx = 0, sy = 0, sz = 1;
+    Real ox = 0, oy = 0, oz = 0;  // origin[kx], origin[ky], origin[kz]
 
     explicit RayShearT(const RayT<Real>& ray) : origin(ray.origin) {
         Vec3<Real> ad = abs(ray.direction);
@@ -34,6 +38,7 @@ struct RayShearT {
         sx = ray.direction[kx] / ray.direction[kz];
         sy = ray.direction[ky] / ray.direction[kz];
         sz = Real(1) / ray.direction[kz];
+        ox = origin[kx]; oy = origin[ky]; oz = origin[kz];
     }
 };
 using RayShear = RayShearT<float>;
@@ -43,28 +48,39 @@ using RayShear = RayShearT<float>;
 template <class Real>
 inline bool intersect_watertight(const RayShearT<Real>& rs, const TriangleVertices& tri, Real tmin, Real tmax,
                                  Real& t_out, Real& u_out, Real& v_out) {
-    const Vec3<Real> a = Vec3<Real>(tri.p0) - rs.origin, b = Vec3<Real>(tri.p1) - rs.origin,
-                     c = Vec3<Real>(tri.p2) - rs.origin;
-    const Real ax = a[rs.kx] - rs.sx * a[rs.kz], ay = a[rs.ky] - rs.sy * a[rs.kz];
-    const Real bx = b[rs.kx] - rs.sx * b[rs.kz], by = b[rs.ky] - rs.sy * b[rs.kz];
-    const Real cx = c[rs.kx] - rs.sx * c[rs.kz], cy = c[rs.ky] - rs.sy * c[rs.kz];
+    // The nine corner coordinates as an array (a copy the compiler turns into plain loads).
+    static_assert(sizeof(TriangleVertices) == 9 * sizeof(float), "corners must be nine packed floats");
+    float c9[9];
+    std::memcpy(c9, &tri, sizeof c9);
+    const Real az = Real(c9[rs.kz]) - rs.oz, bz = Real(c9[3 + rs.kz]) - rs.oz, cz = Real(c9[6 + rs.kz]) - rs.oz;
+    const Real ax = (Real(c9[rs.kx]) - rs.ox) - rs.sx * az, ay = (Real(c9[rs.ky]) - rs.oy) - rs.sy * az;
+    const Real bx = (Real(c9[3 + rs.kx]) - rs.ox) - rs.sx * bz, by = (Real(c9[3 + rs.ky]) - rs.oy) - rs.sy * bz;
+    const Real cx = (Real(c9[6 + rs.kx]) - rs.ox) - rs.sx * cz, cy = (Real(c9[6 + rs.ky]) - rs.oy) - rs.sy * cz;
     Real u = cx * by - cy * bx;
     Real v = ax * cy - ay * cx;
     Real w = bx * ay - by * ax;
+    // Edge functions of mixed sign: the ray passes outside the triangle. Tested first because it
+    // is the common case; a nonzero float value always has the sign of the exact value (rounding
+    // is monotonic and the difference of two distinct floats never rounds to zero), so redoing
+    // the zeros below cannot turn a mixed triple into an unmixed one.
+    const auto mixed = [](Real a, Real b, Real c) {
+        return std::min(a, std::min(b, c)) < Real(0) && std::max(a, std::max(b, c)) > Real(0);
+    };
+    if (mixed(u, v, w)) return false;
     // An exact zero means the ray passes through an edge: float rounding could give the two
     // triangles sharing it opposite signs, so redo the edge functions in double.
     if (sizeof(Real) < sizeof(double) && (u == Real(0) || v == Real(0) || w == Real(0))) {
         u = Real(double(cx) * double(by) - double(cy) * double(bx));
         v = Real(double(ax) * double(cy) - double(ay) * double(cx));
         w = Real(double(bx) * double(ay) - double(by) * double(ax));
+        if (mixed(u, v, w)) return false;
     }
-    if ((u < Real(0) || v < Real(0) || w < Real(0)) && (u > Real(0) || v > Real(0) || w > Real(0))) return false;
     const Real det = u + v + w;
     if (det == Real(0)) return false;
     // t = (u az + v bz + w cz) sz / det, the sum taken before scaling by sz: it then stays within
     // float32 for any direction length as long as positions stay within max_position (mesh.hpp).
     // Folding sz into the reciprocal keeps the dependency chain as short as the paper's version.
-    const Real t_scaled = u * a[rs.kz] + v * b[rs.kz] + w * c[rs.kz];
+    const Real t_scaled = u * az + v * bz + w * cz;
     const Real t = t_scaled * (rs.sz / det);
     // t beyond the float range is no hit at "infinity": it is a hit too far away to represent.
     if (!(t >= tmin && t <= tmax) || !std::isfinite(t)) return false;

@@ -8,6 +8,7 @@
 #include "common.hpp"
 #include "kdcast/brute_force.hpp"
 #include "kdcast/kdtree.hpp"
+#include "kdcast/packet_traversal.hpp"
 #include "kdcast/sweep_builder.hpp"
 #include "kdcast/thread_pool.hpp"
 
@@ -49,10 +50,20 @@ Hits intersect_with(const Accel& accel, const py::handle& origins, const py::han
     {
         py::gil_scoped_release release;
         parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
-            for (std::size_t i = b; i < e; ++i) {
+            auto store = [&](std::size_t i, const HitT<Real>& h) {
+                t[i] = float(h.t); tri[i] = h.triangle; u[i] = float(h.u); v[i] = float(h.v);
+            };
+            // Consecutive rays in fours: neighbouring pixels of an image share a packet.
+            std::size_t i = b;
+            for (; i + 4 <= e; i += 4) {
+                HitT<Real> h[4];
+                intersect_four<Test>(accel, &rays[i], h);
+                for (int k = 0; k < 4; ++k) store(i + std::size_t(k), h[k]);
+            }
+            for (; i < e; ++i) {
                 HitT<Real> h;
                 accel.template intersect<Test>(rays[i], h);
-                t[i] = float(h.t); tri[i] = h.triangle; u[i] = float(h.u); v[i] = float(h.v);
+                store(i, h);
             }
         });
     }

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "kdcast/packet_traversal.hpp"
 #include "kdcast/thread_pool.hpp"
 
 namespace kdcast {
@@ -158,16 +159,29 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
             const int x1 = std::min(x0 + tile, region.x1), y1 = std::min(y0 + tile, region.y1);
             for (int y = y0; y < y1; ++y) {
                 float* row = image.pixels + std::size_t(y) * std::size_t(image.width) * 3;
-                for (int x = x0; x < x1; ++x) {
-                    const RayT<Real> ray = camera.primary_ray<Real>(x, y);
-                    HitT<Real> hit;
+                auto write_pixel = [&](int x, const RayT<Real>& ray, const HitT<Real>& hit) {
                     float* px = row + 3 * std::size_t(x);
-                    if (accel.template intersect<Test>(ray, hit)) {
+                    if (hit.found()) {
                         const Vec3d c = shader.shade(ray, hit);
                         px[0] = float(c.x); px[1] = float(c.y); px[2] = float(c.z);
                     } else {
                         px[0] = px[1] = px[2] = settings.background;
                     }
+                };
+                // Four neighbouring pixels' primary rays travel as one packet where they can.
+                int x = x0;
+                for (; x + 4 <= x1; x += 4) {
+                    RayT<Real> rays[4];
+                    HitT<Real> hits[4];
+                    for (int k = 0; k < 4; ++k) rays[k] = camera.primary_ray<Real>(x + k, y);
+                    intersect_four<Test>(accel, rays, hits);
+                    for (int k = 0; k < 4; ++k) write_pixel(x + k, rays[k], hits[k]);
+                }
+                for (; x < x1; ++x) {
+                    const RayT<Real> ray = camera.primary_ray<Real>(x, y);
+                    HitT<Real> hit;
+                    accel.template intersect<Test>(ray, hit);
+                    write_pixel(x, ray, hit);
                 }
             }
             pixels_done.fetch_add((long long)(x1 - x0) * (y1 - y0), std::memory_order_relaxed);

@@ -1,0 +1,119 @@
+"""Ray packets: KdTree.intersect traces consecutive rays four at a time when they share every
+direction sign and the watertight test's axis order (packet_traversal.hpp). A packet must return
+bit for bit what the single-ray traversal returns, so every case here compares with BruteForce
+(the single-ray watertight test on every triangle) for exact equality of t, triangle, u and v.
+
+Random rays rarely form packets (four random directions seldom share an octant and a major
+axis), so these tests build rays that do: small bundles around one direction, the way
+neighbouring pixels' primary rays look.
+"""
+import numpy as np
+from hypothesis import given, strategies as st
+
+import kdcast
+
+import geometry
+
+
+def assert_same_hits(mesh, origins, directions, t_min=0.0, t_max=None, **tree_args):
+    origins = np.ascontiguousarray(origins, np.float32)
+    directions = np.ascontiguousarray(directions, np.float32)
+    tree = kdcast.KdTree(*mesh, **tree_args)
+    got = tree.intersect(origins, directions, t_min=t_min, t_max=t_max)
+    want = kdcast.BruteForce(*mesh).intersect(origins, directions, t_min=t_min, t_max=t_max)
+    np.testing.assert_array_equal(got.triangle, want.triangle)
+    np.testing.assert_array_equal(got.t, want.t)
+    np.testing.assert_array_equal(got.u, want.u)
+    np.testing.assert_array_equal(got.v, want.v)
+    return got
+
+
+def bundles(rng, count, lower, upper, spread):
+    """`count` groups of four rays: a shared base direction, each ray's own origin in the box and a
+    direction perturbed by up to `spread` (small spreads keep the group in one packet)."""
+    lower, upper = np.asarray(lower, np.float64), np.asarray(upper, np.float64)
+    base = np.repeat(geometry.random_directions(rng, count), 4, axis=0)
+    directions = base + rng.uniform(-spread, spread, base.shape)
+    size = np.maximum(upper - lower, 1e-3)
+    origins = rng.uniform(lower - 0.25 * size, upper + 0.25 * size, (4 * count, 3))
+    return origins, directions
+
+
+def test_primary_rays_of_a_camera_match_brute_force():
+    mesh = geometry.goal_scene(3000)
+    origins, directions = geometry.camera_rays((0, -12, 5), (0, 0, 0.8), 64, 48)
+    hits = assert_same_hits(mesh, origins, directions)
+    assert np.count_nonzero(np.asarray(hits.triangle) >= 0) > len(origins) // 4  # the camera sees the scene
+
+
+def test_packets_across_octant_boundaries_and_partial_tails():
+    # A camera looking straight down the y axis: its rays change sign in x and z across the image,
+    # so some groups of four mix octants (traced one by one) and the rest form packets. 37 x 29
+    # pixels leave a tail of rays that is not a multiple of four.
+    mesh = geometry.teapot_in_stadium(4000)
+    lower, upper = geometry.bounds(mesh)
+    centre = (np.asarray(lower) + np.asarray(upper)) / 2
+    eye = centre - np.array([0.0, 2.0 * float(upper[1] - lower[1]), 0.0])
+    origins, directions = geometry.camera_rays(eye, centre, 37, 29, fov_degrees=70.0)
+    assert_same_hits(mesh, origins, directions)
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 300), spread=st.sampled_from([1e-4, 1e-2, 0.3]),
+       kind=st.sampled_from(["random", "grid", "planar", "sliver", "duplicated", "adversarial"]))
+def test_bundles_on_random_and_adversarial_soups_match_brute_force(seed, n, spread, kind):
+    rng = np.random.default_rng(seed)
+    if kind == "random":
+        mesh = geometry.random_soup(rng, n)
+    elif kind == "grid":
+        mesh = geometry.grid_soup(rng, n)
+    elif kind == "planar":
+        mesh = geometry.planar_soup(rng, n)
+    elif kind == "sliver":
+        mesh = geometry.sliver_soup(rng, n)
+    elif kind == "duplicated":
+        mesh = geometry.duplicated(geometry.random_soup(rng, max(1, n // 4)), rng, 3)
+    else:
+        mesh = geometry.adversarial_soup(rng, {"random": n, "planar": n // 2, "sliver": n // 4, "degenerate": 4})
+    lower, upper = geometry.bounds(mesh)
+    origins, directions = bundles(rng, 64, lower, upper, spread)
+    assert_same_hits(mesh, origins, directions)
+    assert_same_hits(mesh, origins, directions, clip=False, traversal_cost=1.0)
+
+
+@given(seed=st.integers(0, 2**32 - 1))
+def test_per_lane_intervals_in_one_packet(seed):
+    # Packets whose lanes have different [t_min, t_max]: a lane's interval must not leak into its
+    # neighbours' (a lane stopped short, one started late, one with an empty interval).
+    rng = np.random.default_rng(seed)
+    mesh = geometry.random_soup(rng, 200)
+    lower, upper = geometry.bounds(mesh)
+    origins, directions = bundles(rng, 32, lower, upper, 1e-3)
+    t_min = rng.choice([0.0, 0.5, 2.0, -1.0], len(origins))
+    t_max = t_min + rng.choice([np.inf, 1.0, 0.25, 0.0], len(origins))
+    assert_same_hits(mesh, origins, directions, t_min=t_min, t_max=t_max)
+
+
+def test_packets_through_shared_vertices_and_edges_never_leak():
+    # From the centre of a closed sphere, rays aimed at vertices and edge midpoints; sorted by
+    # direction class, neighbours share packets. Each passes exactly through a vertex or an edge,
+    # where a test that is not watertight can slip through.
+    mesh = geometry.icosphere(3)
+    vertices, triangles = mesh
+    edges = np.unique(np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]),
+                              axis=1), axis=0)
+    v = vertices.astype(np.float64)
+    targets = np.concatenate([v, (v[edges[:, 0]] + v[edges[:, 1]]) / 2])
+    order = np.lexsort((np.argmax(np.abs(targets), axis=1), *np.sign(targets).T))
+    targets = targets[order]
+    hits = assert_same_hits(mesh, np.zeros_like(targets), targets)
+    assert np.all(np.asarray(hits.triangle) >= 0)
+
+
+def test_rays_missing_the_root_box_beside_rays_that_hit():
+    # In every packet two lanes miss the scene's box entirely and two hit the sphere.
+    mesh = geometry.icosphere(2)
+    origins = np.array([[0.1, 0.1, 5.0], [50.0, 0.1, 5.0], [0.12, 0.1, 5.0], [50.0, 50.0, 5.0]] * 8)
+    directions = np.tile([0.001, 0.002, -1.0], (len(origins), 1))
+    hits = assert_same_hits(mesh, origins, directions)
+    tri = np.asarray(hits.triangle)
+    assert np.all(tri[0::4] >= 0) and np.all(tri[1::4] < 0)
