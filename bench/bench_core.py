@@ -20,7 +20,6 @@ import os
 import platform
 import subprocess
 import sys
-import time
 
 import numpy as np
 
@@ -28,6 +27,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import geometry  # noqa: E402  (the scene generators the native tests use)
 
 import kdcast  # noqa: E402
+from bench_util import best_time, rss_bytes  # noqa: E402
 
 THREADS = (1, 2)
 TARGETS = {
@@ -54,30 +54,6 @@ def machine_info():
         info["cpu_model"] = platform.processor() or "?"
         info["cpus"] = str(os.cpu_count())
     return info
-
-
-def rss_bytes():
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return None
-
-
-def best_time(fn, repeat):
-    """(wall seconds, process CPU seconds) of the fastest of `repeat` runs, and its result.
-    With threads=1 the CPU time is the work itself, even when other jobs share the cores."""
-    best, best_cpu, result = float("inf"), float("inf"), None
-    for _ in range(repeat):
-        c0, t0 = time.process_time(), time.perf_counter()
-        result = fn()
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        if wall < best:
-            best, best_cpu = wall, cpu
-    return best, best_cpu, result
 
 
 def scenes(sizes, quick):
