@@ -3,6 +3,7 @@
     bash bench/setup_bench.sh                                    # once: .venv-bench with the peers
     OPENBLAS_NUM_THREADS=1 .venv-bench/bin/python bench/bench_peers.py [--quick] [--scenes a,b]
         [--repeat 3] [--inner 3] [--threads 1,2] [--out out/bench_peers.json] [--no-blender]
+    .venv-bench/bin/python bench/bench_peers.py --tables-from out/bench_peers.json --out other.json
 
 Peers: kdcast's KdTree; Embree 4 through `embreex` (its single-ray `run`: a loop of
 rtcIntersect1/rtcOccluded1, robust scene flag, like kdcast's watertight test); Open3D's
@@ -63,13 +64,6 @@ BRUTE_TESTS_BUDGET = 2e7
 BLENDER_RAY_BUDGET = {"mathutils": 65_536, "scene_ray_cast": 8_192}
 # Real meshes: the view direction (from the centre toward the eye) and the mesh's up axis.
 REAL_VIEWS = {"bunny": ((0.3, 0.35, 1.0), (0.0, 1.0, 0.0)), "horse": ((0.45, 0.3, 1.0), (0.0, 1.0, 0.0))}
-TARGETS = (  # (key, description, ratio limit, how the ratio is read)
-    ("closest_vs_embreex", "closest hit >= 0.5x Embree single-ray, every scene", 0.5),
-    ("occluded_vs_embreex", "occlusion >= 0.5x Embree single-ray, every scene", 0.5),
-    ("closest_vs_mathutils", ">= 5x mathutils.bvhtree Python loop (same Blender process)", 5.0),
-    ("build_vs_embreex_1m", "build <= 20x Embree's build at ~1M triangles (kdcast/Embree time)", 20.0),
-)
-
 
 # ----------------------------------------------------------------------------------------------
 # Scenes: mesh + camera + light, written once to an .npz every peer reads.
@@ -227,24 +221,45 @@ def agreement(result, reference):
     return out
 
 
-METRICS = ("build_seconds", "closest_mrays", "occluded_mrays", "rss_growth_bytes")
+METRICS = ("build_seconds", "closest_mrays", "occluded_mrays", "rss_growth_bytes",
+           "closest_mrays_per_cpu_second", "occluded_mrays_per_cpu_second")
+LOWER_IS_BETTER = ("build_seconds", "rss_growth_bytes")
 
 
 def summarise(runs):
     """Best (min time, max rate) and median of every metric over the repeats; the first run's info."""
-    good = [r["meta"] for r in runs if "meta" in r]
-    if not good:
+    metas = [r["meta"] for r in runs if "meta" in r]
+    if not metas:
         return {"error": next((r["error"] for r in runs if "error" in r), "no run")}
-    out = {"runs": len(good), "info": good[0].get("info", {}), "closest_rays": good[0].get("closest_rays"),
-           "occluded_rays": good[0].get("occluded_rays"), "all_runs": good}
+    return summarise_metas(metas)
+
+
+def summarise_metas(metas):
+    out = {"runs": len(metas), "info": metas[0].get("info", {}), "closest_rays": metas[0].get("closest_rays"),
+           "occluded_rays": metas[0].get("occluded_rays"), "all_runs": metas}
+    for m in metas:  # rays per second of this process's CPU time: with one thread, the work itself,
+        for kind in ("closest", "occluded"):  # whatever else the shared machine was running
+            if m.get(kind + "_cpu_seconds"):
+                m[kind + "_mrays_per_cpu_second"] = m[kind + "_rays"] / m[kind + "_cpu_seconds"] / 1e6
     for key in METRICS:
-        values = [m[key] for m in good if m.get(key) is not None]
-        if not values:
-            continue
-        best = min(values) if key in ("build_seconds", "rss_growth_bytes") else max(values)
-        out[key] = best
-        out[key + "_median"] = float(np.median(values))
+        values = [m[key] for m in metas if m.get(key) is not None]
+        if values:
+            out[key] = min(values) if key in LOWER_IS_BETTER else max(values)
+            out[key + "_median"] = float(np.median(values))
     return out
+
+
+def resummarise(result):
+    """Recomputes every summary of a JSON result from its "all_runs" (for --tables-from)."""
+    for record in result["scenes"]:
+        for peer, by_threads in record["peers"].items():
+            for threads, summary in by_threads.items():
+                if "all_runs" in summary:
+                    agreement_ = summary.get("agreement_with_embreex")
+                    by_threads[threads] = summarise_metas(summary["all_runs"])
+                    if agreement_ is not None:
+                        by_threads[threads]["agreement_with_embreex"] = agreement_
+    return result
 
 
 def run_scene(name, spec, args, blender, work_root):
@@ -330,10 +345,11 @@ def pct(x):
 
 
 def markdown_tables(records, threads_list, targets, info):
-    lines = ["Measured {} on {} ({} CPUs), load average {} at the start; best of {} processes per "
-             "measurement. Mrays/s at {} thread(s).".format(info["date"], info["cpu_model"], info["cpus"],
-                                                          info.get("load_average_at_start"), info["repeat"],
-                                                          " / ".join(map(str, threads_list))), ""]
+    loads = [info.get("load_average_at_start") or [0], info.get("load_average_at_end") or [0]]
+    lines = ["Measured {} on {} ({} CPUs), load average {:.1f} at the start and {:.1f} at the end; best of {} "
+             "processes per measurement. Mrays/s at {} thread(s).".format(
+                 info["date"], info["cpu_model"], info["cpus"], loads[0][0], loads[1][0], info["repeat"],
+                 " / ".join(map(str, threads_list))), ""]
     tl = " / ".join("{} thr".format(t) for t in threads_list)
     lines.append("| scene | triangles | peer | build (s), {0} | closest hit, {0} | occlusion, {0} | RSS growth (MB) "
                  "| rays | hit/miss = Embree | same triangle | max / mean abs t error | occluded = Embree |".format(tl))
@@ -345,53 +361,70 @@ def markdown_tables(records, threads_list, targets, info):
             row["scene"], row["triangles"], row["peer"] + (" (error: {})".format(row["error"]) if "error" in row else ""),
             joined("build"), joined("closest"), joined("occluded"), fmt(row["rss_mb"], 3), fmt(row["rays"]),
             pct(row["hit_miss"]), pct(row["same_triangle"]), terr, pct(row["occluded_same"])))
-    lines += ["", "kdcast / peer, single thread, measured in the same run (throughput ratios: above 1 kdcast is "
-              "faster; build ratio: kdcast's time over the peer's, below 1 kdcast builds faster):", ""]
-    lines.append("| scene | triangles | closest / Embree | occlusion / Embree | build time / Embree | closest / Open3D "
-                 "| occlusion / Open3D | closest / mathutils loop (in Blender) | closest / scene.ray_cast (in Blender) "
-                 "| closest / BruteForce |")
-    lines.append("|" + "---|" * 10)
+    lines += ["", "kdcast / peer, single thread, from one run (throughput ratios: above 1 kdcast is faster; "
+              "build: kdcast's time over the peer's, below 1 kdcast builds faster). In brackets: the same from "
+              "each process's CPU time, which on a shared machine leaves out the time other jobs took:", ""]
+    lines.append("| scene | triangles | " + " | ".join(title for title, *_ in RATIOS) + " |")
+    lines.append("|" + "---|" * (2 + len(RATIOS)))
     for r in records:
-        cells = [ratio(r, "kdcast", "embreex", "closest_mrays"), ratio(r, "kdcast", "embreex", "occluded_mrays"),
-                 ratio(r, "kdcast", "embreex", "build_seconds"), ratio(r, "kdcast", "open3d", "closest_mrays"),
-                 ratio(r, "kdcast", "open3d", "occluded_mrays"),
-                 ratio(r, "kdcast_blender", "mathutils", "closest_mrays"),
-                 ratio(r, "kdcast_blender", "scene_ray_cast", "closest_mrays"),
-                 ratio(r, "kdcast", "brute", "closest_mrays")]
-        lines.append("| {} | {:,} | {} |".format(r["scene"], r["triangles"],
-                                                 " | ".join("-" if c is None else "{}x".format(fmt(c, 2)) for c in cells)))
-    lines += ["", "| target (1 thread, primary rays {0}x{0}) | limit | measured | |".format(info["camera_size"]),
-              "|---|---|---|---|"]
+        cells = []
+        for title, a, b, key, cpu_key in RATIOS:
+            wall, cpu = ratio(r, a, b, key), (ratio(r, a, b, cpu_key) if cpu_key else None)
+            cells.append("-" if wall is None else "{}x{}".format(fmt(wall, 2), "" if cpu is None else " ({}x)".format(fmt(cpu, 2))))
+        lines.append("| {} | {:,} | {} |".format(r["scene"], r["triangles"], " | ".join(cells)))
+    lines += ["", "| target (1 thread, primary rays {0}x{0}) | limit | measured (wall clock) | from CPU time | |"
+              .format(info["camera_size"]), "|---|---|---|---|---|"]
     for t in targets:
-        lines.append("| {} | {} | {} | {} |".format(t["description"], t["limit"], t["measured"],
-                                                    {True: "met", False: "**missed**", None: "not measured"}[t["met"]]))
+        lines.append("| {} | {} | {} | {} | {} |".format(t["description"], t["limit"], t["measured"], t["measured_cpu"],
+                                                         {True: "met", False: "**missed**", None: "not measured"}[t["met"]]))
     return "\n".join(lines) + "\n"
+
+
+# (column title, peer a, peer b, metric, the same metric from CPU time): a's value over b's.
+RATIOS = (
+    ("closest / Embree", "kdcast", "embreex", "closest_mrays", "closest_mrays_per_cpu_second"),
+    ("occlusion / Embree", "kdcast", "embreex", "occluded_mrays", "occluded_mrays_per_cpu_second"),
+    ("build time / Embree", "kdcast", "embreex", "build_seconds", None),
+    ("closest / Open3D", "kdcast", "open3d", "closest_mrays", "closest_mrays_per_cpu_second"),
+    ("occlusion / Open3D", "kdcast", "open3d", "occluded_mrays", "occluded_mrays_per_cpu_second"),
+    ("closest / mathutils loop (in Blender)", "kdcast_blender", "mathutils", "closest_mrays",
+     "closest_mrays_per_cpu_second"),
+    ("closest / scene.ray_cast (in Blender)", "kdcast_blender", "scene_ray_cast", "closest_mrays",
+     "closest_mrays_per_cpu_second"),
+    ("closest / BruteForce", "kdcast", "brute", "closest_mrays", "closest_mrays_per_cpu_second"),
+)
+# The issue's targets: key -> (description, the RATIOS column it reads, which scenes, limit,
+# whether the ratio must stay below the limit rather than reach it).
+TARGETS = {
+    "closest_vs_embreex": ("closest hit >= 0.5x Embree single-ray, every scene", "closest / Embree", "all", 0.5, False),
+    "occluded_vs_embreex": ("occlusion >= 0.5x Embree single-ray, every scene", "occlusion / Embree", "all", 0.5, False),
+    "closest_vs_mathutils": (">= 5x mathutils.bvhtree Python loop (same Blender process)",
+                             "closest / mathutils loop (in Blender)", "all", 5.0, False),
+    "build_vs_embreex_1m": ("build <= 20x Embree's build at ~1M triangles (kdcast/Embree time)",
+                            "build time / Embree", "goal-1M", 20.0, True),
+}
 
 
 def check_targets(records):
     out = []
-    for key, description, limit in TARGETS:
-        limit_text = ("<= {}x" if key.startswith("build") else ">= {}x").format(limit)
-        if key == "closest_vs_embreex":
-            values = {r["scene"]: ratio(r, "kdcast", "embreex", "closest_mrays") for r in records}
-        elif key == "occluded_vs_embreex":
-            values = {r["scene"]: ratio(r, "kdcast", "embreex", "occluded_mrays") for r in records}
-        elif key == "closest_vs_mathutils":
-            values = {r["scene"]: ratio(r, "kdcast_blender", "mathutils", "closest_mrays") for r in records}
-        else:
-            values = {r["scene"]: ratio(r, "kdcast", "embreex", "build_seconds") for r in records
-                      if r["scene"].startswith("goal") and r["triangles"] >= 500_000}
-        values = {k: v for k, v in values.items() if v is not None}
-        if not values:
-            out.append({"target": key, "description": description, "limit": limit_text, "measured": "-", "met": None,
-                        "per_scene": {}})
-            continue
-        worst_scene = max(values, key=values.get) if key.startswith("build") else min(values, key=values.get)
-        worst = values[worst_scene]
-        met = worst <= limit if key.startswith("build") else worst >= limit
-        out.append({"target": key, "description": description, "limit": limit_text,
-                     "measured": "{}x ({}{})".format(fmt(worst, 2), "worst: " if len(values) > 1 else "", worst_scene),
-                     "met": met, "per_scene": values})
+    ratios = {title: (a, b, key, cpu_key) for title, a, b, key, cpu_key in RATIOS}
+    for key, (description, title, scenes, limit, below) in TARGETS.items():
+        a, b, metric, cpu_metric = ratios[title]
+        chosen = [r for r in records if scenes == "all" or r["scene"] == scenes]
+        entry = {"target": key, "description": description, "limit": ("<= {}x" if below else ">= {}x").format(limit),
+                 "measured": "-", "measured_cpu": "-", "met": None, "per_scene": {}, "per_scene_cpu": {}}
+        for suffix, m in (("", metric), ("_cpu", cpu_metric)):
+            values = {r["scene"]: ratio(r, a, b, m) for r in chosen} if m else {}
+            values = {k: v for k, v in values.items() if v is not None}
+            entry["per_scene" + suffix] = values
+            if values:
+                worst_scene = (max if below else min)(values, key=values.get)
+                worst = values[worst_scene]
+                entry["measured" + suffix] = "{}x ({}{})".format(fmt(worst, 2), "worst: " if len(values) > 1 else "",
+                                                                  worst_scene)
+                if not suffix:
+                    entry["met"] = worst <= limit if below else worst >= limit
+        out.append(entry)
     return out
 
 
@@ -413,8 +446,8 @@ def print_table(records, threads_list, targets, info):
             "  error: " + row["error"] if "error" in row else ""))
     print("\ntargets (kdcast / peer, 1 thread):")
     for t in targets:
-        print("  {:70s} {:>8s}  measured {:30s} {}".format(t["description"], str(t["limit"]), t["measured"],
-                                                          {True: "met", False: "MISSED", None: "-"}[t["met"]]))
+        print("  {:66s} {:>8s}  measured {:26s} from CPU time {:26s} {}".format(
+            t["description"], t["limit"], t["measured"], t["measured_cpu"], {True: "met", False: "MISSED", None: "-"}[t["met"]]))
 
 
 def peer_versions():
@@ -445,7 +478,14 @@ def main(argv=None):
     parser.add_argument("--no-blender", action="store_true", help="skip the Blender peers even if blender is on PATH")
     parser.add_argument("--quick", action="store_true",
                         help="smoke run: goal-1k, goal-10k, stadium-10k, horse; 128x128 rays; 1 repeat")
+    parser.add_argument("--tables-from", metavar="JSON", help="measure nothing: print and write the tables (and "
+                        "--out) again from an earlier run's JSON, its summaries recomputed from every run it kept")
     args = parser.parse_args(argv)
+    if args.tables_from:
+        with open(args.tables_from) as f:
+            result = resummarise(json.load(f))
+        result["targets"] = check_targets(result["scenes"])
+        return report(result, args.out)
     names = [s for s in args.scenes.split(",") if s]
     if args.quick:
         args.camera_size, args.repeat = min(args.camera_size, 128), 1
@@ -474,17 +514,21 @@ def main(argv=None):
     finally:
         shutil.rmtree(work_root, ignore_errors=True)
     info["load_average_at_end"] = list(os.getloadavg())
-    targets = check_targets(records)
-    print_table(records, args.threads, targets, info)
+    report({"benchmark": "kdcast peers", "machine": info, "threads": args.threads, "scenes": records,
+            "targets": check_targets(records)}, args.out)
 
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump({"benchmark": "kdcast peers", "machine": info, "threads": args.threads, "scenes": records,
-                   "targets": targets}, f, indent=2)
-    md = os.path.splitext(args.out)[0] + ".md"
+
+def report(result, out):
+    """Prints the table and writes the JSON to `out` and the Markdown next to it."""
+    info, threads = result["machine"], result["threads"]
+    print_table(result["scenes"], threads, result["targets"], info)
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    with open(out, "w") as f:
+        json.dump(result, f, indent=2)
+    md = os.path.splitext(out)[0] + ".md"
     with open(md, "w") as f:
-        f.write(markdown_tables(records, args.threads, targets, info))
-    print("\nwrote {} and {}".format(args.out, md))
+        f.write(markdown_tables(result["scenes"], threads, result["targets"], info))
+    print("\nwrote {} and {}".format(out, md))
 
 
 if __name__ == "__main__":
