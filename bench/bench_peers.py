@@ -65,6 +65,7 @@ BLENDER_RAY_BUDGET = {"mathutils": 65_536, "scene_ray_cast": 8_192}
 # Real meshes: the view direction (from the centre toward the eye) and the mesh's up axis.
 REAL_VIEWS = {"bunny": ((0.3, 0.35, 1.0), (0.0, 1.0, 0.0)), "horse": ((0.45, 0.3, 1.0), (0.0, 1.0, 0.0))}
 
+
 # ----------------------------------------------------------------------------------------------
 # Scenes: mesh + camera + light, written once to an .npz every peer reads.
 
@@ -358,7 +359,8 @@ def markdown_tables(records, threads_list, targets, info):
         joined = lambda key: " / ".join(fmt(row.get("{}_{}".format(key, t)), 3) for t in threads_list)  # noqa: E731
         terr = "-" if row["t_error_max"] is None else "{:.1e} / {:.1e}".format(row["t_error_max"], row["t_error_mean"])
         lines.append("| {} | {:,} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |".format(
-            row["scene"], row["triangles"], row["peer"] + (" (error: {})".format(row["error"]) if "error" in row else ""),
+            row["scene"], row["triangles"],
+            row["peer"] + (" (error: {})".format(row["error"]) if "error" in row else ""),
             joined("build"), joined("closest"), joined("occluded"), fmt(row["rss_mb"], 3), fmt(row["rays"]),
             pct(row["hit_miss"]), pct(row["same_triangle"]), terr, pct(row["occluded_same"])))
     lines += ["", "kdcast / peer, single thread, from one run (throughput ratios: above 1 kdcast is faster; "
@@ -370,13 +372,15 @@ def markdown_tables(records, threads_list, targets, info):
         cells = []
         for title, a, b, key, cpu_key in RATIOS:
             wall, cpu = ratio(r, a, b, key), (ratio(r, a, b, cpu_key) if cpu_key else None)
-            cells.append("-" if wall is None else "{}x{}".format(fmt(wall, 2), "" if cpu is None else " ({}x)".format(fmt(cpu, 2))))
+            cpu_text = "" if cpu is None else " ({}x)".format(fmt(cpu, 2))
+            cells.append("-" if wall is None else "{}x{}".format(fmt(wall, 2), cpu_text))
         lines.append("| {} | {:,} | {} |".format(r["scene"], r["triangles"], " | ".join(cells)))
     lines += ["", "| target (1 thread, primary rays {0}x{0}) | limit | measured (wall clock) | from CPU time | |"
               .format(info["camera_size"]), "|---|---|---|---|---|"]
     for t in targets:
+        verdict = {True: "met", False: "**missed**", None: "not measured"}[t["met"]]
         lines.append("| {} | {} | {} | {} | {} |".format(t["description"], t["limit"], t["measured"], t["measured_cpu"],
-                                                         {True: "met", False: "**missed**", None: "not measured"}[t["met"]]))
+                                                         verdict))
     return "\n".join(lines) + "\n"
 
 
@@ -397,7 +401,8 @@ RATIOS = (
 # whether the ratio must stay below the limit rather than reach it).
 TARGETS = {
     "closest_vs_embreex": ("closest hit >= 0.5x Embree single-ray, every scene", "closest / Embree", "all", 0.5, False),
-    "occluded_vs_embreex": ("occlusion >= 0.5x Embree single-ray, every scene", "occlusion / Embree", "all", 0.5, False),
+    "occluded_vs_embreex": ("occlusion >= 0.5x Embree single-ray, every scene", "occlusion / Embree", "all", 0.5,
+                            False),
     "closest_vs_mathutils": (">= 5x mathutils.bvhtree Python loop (same Blender process)",
                              "closest / mathutils loop (in Blender)", "all", 5.0, False),
     "build_vs_embreex_1m": ("build <= 20x Embree's build at ~1M triangles (kdcast/Embree time)",
@@ -420,8 +425,8 @@ def check_targets(records):
             if values:
                 worst_scene = (max if below else min)(values, key=values.get)
                 worst = values[worst_scene]
-                entry["measured" + suffix] = "{}x ({}{})".format(fmt(worst, 2), "worst: " if len(values) > 1 else "",
-                                                                  worst_scene)
+                which = ("worst: " if len(values) > 1 else "") + worst_scene
+                entry["measured" + suffix] = "{}x ({})".format(fmt(worst, 2), which)
                 if not suffix:
                     entry["met"] = worst <= limit if below else worst >= limit
         out.append(entry)
@@ -430,7 +435,8 @@ def check_targets(records):
 
 def print_table(records, threads_list, targets, info):
     print("\n# kdcast and its peers: {} ({} CPUs), {}, load average {} -> {}".format(
-        info["cpu_model"], info["cpus"], info["date"], info.get("load_average_at_start"), info.get("load_average_at_end")))
+        info["cpu_model"], info["cpus"], info["date"], info.get("load_average_at_start"),
+        info.get("load_average_at_end")))
     tl = "/".join(map(str, threads_list))
     head = ("{:14s} {:>9s} {:15s} {:>15s} {:>17s} {:>17s} {:>8s} {:>7s} {:>9s} {:>9s} {:>9s} {:>9s}".format(
         "scene", "tris", "peer", "build s " + tl, "closest Mr/s " + tl, "occl Mr/s " + tl, "RSS MB", "rays",
@@ -447,7 +453,8 @@ def print_table(records, threads_list, targets, info):
     print("\ntargets (kdcast / peer, 1 thread):")
     for t in targets:
         print("  {:66s} {:>8s}  measured {:26s} from CPU time {:26s} {}".format(
-            t["description"], t["limit"], t["measured"], t["measured_cpu"], {True: "met", False: "MISSED", None: "-"}[t["met"]]))
+            t["description"], t["limit"], t["measured"], t["measured_cpu"],
+            {True: "met", False: "MISSED", None: "-"}[t["met"]]))
 
 
 def peer_versions():
