@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Creates .venv-bench for the peer benchmark (bench/bench_peers.py): numpy, the peers embreex
 # (Embree 4) and open3d (RaycastingScene), and kdcast built from ./native in its own build folder
-# (build/bench), so it never collides with the project's .venv build. Safe to run again: each step
+# (native/build/bench), so it never collides with the project's .venv build. Safe to run again: each step
 # checks first. The peers are benchmark-only; nothing in the add-on or native/ depends on them.
 #
 #   bash bench/setup_bench.sh            create/update .venv-bench
@@ -35,9 +35,9 @@ for peer in embreex open3d; do
   fi
 done
 
-# kdcast from ./native, in build/bench (scikit-build-core's build-dir), with the lock the project's
-# other builds take so two compilations never share the two cores at once.
-log "building kdcast from native/ into $venv (build dir build/bench)"
+# kdcast from ./native, in native/build/bench (scikit-build-core's build-dir is relative to native/),
+# incremental, under the lock the project's other builds take so two compilations never share the cores.
+log "building kdcast from native/ into $venv (build dir native/build/bench)"
 flock /tmp/kdcast-build.lock "$py" -m pip install -q --force-reinstall --no-deps \
   -C build-dir=build/bench ./native || { log "error: kdcast did not build"; exit 1; }
 "$py" -c 'import kdcast' || { log "error: kdcast does not import in $venv"; exit 1; }
