@@ -65,15 +65,19 @@ log "running pytest $* (hypothesis profile 'sanitize', $examples examples)"
 # ASan (numpy then raises MemoryError). ASan's operator new still aborts instead of throwing
 # std::bad_alloc; KDCAST_UNDER_ASAN=1 lets the one test that relies on bad_alloc skip itself.
 export LD_PRELOAD=$preload
-export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:allocator_may_return_null=1
-export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+# log_path: pytest captures file descriptor 2 while a test runs, and a report written there dies
+# with the process; reports go to files instead, printed below when the run fails.
+reports=$(mktemp -d "${TMPDIR:-/tmp}/kdcast-sanitize.XXXXXX")
+export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:allocator_may_return_null=1:log_path=$reports/asan
+export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1:log_path=$reports/ubsan
 export KDCAST_UNDER_ASAN=1
 export PYTHONPATH=$site${PYTHONPATH:+:$PYTHONPATH}
 export KDCAST_HYPOTHESIS_PROFILE=sanitize
 export KDCAST_FUZZ_SECONDS=${KDCAST_FUZZ_SECONDS:-5}
 # The profile is registered before pytest imports tests/native/conftest.py, which loads the
 # profile named by KDCAST_HYPOTHESIS_PROFILE.
-exec "$py" - "$examples" "$@" <<'EOF'
+rc=0
+"$py" - "$examples" "$@" <<'EOF' || rc=$?
 import sys
 from hypothesis import HealthCheck, settings
 settings.register_profile("sanitize", max_examples=int(sys.argv[1]), deadline=None, print_blob=True,
@@ -81,3 +85,12 @@ settings.register_profile("sanitize", max_examples=int(sys.argv[1]), deadline=No
 import pytest
 sys.exit(pytest.main(["-q", "-p", "no:cacheprovider", "-W", "ignore::pytest.PytestAssertRewriteWarning", *sys.argv[2:]]))
 EOF
+if [ $rc != 0 ]; then
+  for report in "$reports"/*; do
+    [ -e "$report" ] || continue
+    echo "sanitize: report $report" >&2
+    cat "$report" >&2
+  done
+fi
+rm -rf "$reports"
+exit $rc

@@ -8,7 +8,6 @@ and the float64 reference.
 test_watertight.py and test_kdtree_properties.py cover the same questions at ordinary scale; this
 file reuses their helpers and pushes the inputs to the extremes.
 """
-import faulthandler
 import zlib
 
 import numpy as np
@@ -17,6 +16,7 @@ import pytest
 import kdcast
 
 import geometry
+import watchdog
 import reference
 from culled_reference import CulledReference
 from test_kdtree_properties import assert_same_closest_hits
@@ -32,12 +32,7 @@ MAX_BYTES_PER_TRIANGLE = 400
 MEMORY_SLACK = 1 << 16
 
 
-@pytest.fixture(autouse=True)
-def no_hang():
-    """A hung build or query kills the run with a traceback instead of stalling CI."""
-    faulthandler.dump_traceback_later(120, exit=True)
-    yield
-    faulthandler.cancel_dump_traceback_later()
+no_hang = watchdog.no_hang(120)
 
 
 def shift_of(offset):

@@ -12,7 +12,6 @@ test_bad_input.py covers the core's messages for the common mistakes; this file 
 Cases that can crash the interpreter run in a subprocess, so a segfault fails one test instead of
 killing the suite.
 """
-import faulthandler
 import os
 import subprocess
 import sys
@@ -24,6 +23,7 @@ import pytest
 import kdcast
 
 import geometry
+import watchdog
 
 NAN, INF = float("nan"), float("inf")
 V, F = geometry.subdivided_cube(1)                      # the unit cube: 8 vertices, 12 triangles
@@ -37,11 +37,7 @@ LIGHT = (0.2, 0.3, 4.0)
 CLEAR = (ValueError, TypeError)
 
 
-@pytest.fixture(autouse=True)
-def no_hang():
-    faulthandler.dump_traceback_later(60, exit=True)
-    yield
-    faulthandler.cancel_dump_traceback_later()
+no_hang = watchdog.no_hang(60)
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,8 @@
 """Ray packets: KdTree.intersect traces consecutive rays four at a time when they share every
 direction sign and the watertight test's axis order (packet_traversal.hpp). A packet must return
 bit for bit what the single-ray traversal returns, so every case here compares with BruteForce
-(the single-ray watertight test on every triangle) for exact equality of t, triangle, u and v.
+(the single-ray watertight test on every triangle) for exact equality of t, triangle, u and v,
+and of occluded() (any-hit packets) over the same rays.
 
 Random rays rarely form packets (four random directions seldom share an octant and a major
 axis), so these tests build rays that do: small bundles around one direction, the way
@@ -25,6 +26,15 @@ def assert_same_hits(mesh, origins, directions, t_min=0.0, t_max=None, **tree_ar
     np.testing.assert_array_equal(got.t, want.t)
     np.testing.assert_array_equal(got.u, want.u)
     np.testing.assert_array_equal(got.v, want.v)
+    # Any-hit packets: occluded() over the same segments, once up to each ray's hit (exclusive
+    # of nothing: the hit itself occludes) and once stopping just short of it.
+    t_max = np.inf if t_max is None else t_max
+    np.testing.assert_array_equal(tree.occluded(origins, directions, t_max, t_min=t_min),
+                                  kdcast.BruteForce(*mesh).occluded(origins, directions, t_max, t_min=t_min))
+    short = np.where(np.asarray(got.triangle) >= 0, np.asarray(got.t) * np.float32(0.999), t_max)
+    short = np.maximum(short, t_min)
+    np.testing.assert_array_equal(tree.occluded(origins, directions, short, t_min=t_min),
+                                  kdcast.BruteForce(*mesh).occluded(origins, directions, short, t_min=t_min))
     return got
 
 

@@ -95,14 +95,12 @@ inline bool packet_compatible(const Ray* rays) {
     return true;
 }
 
-// Closest hits of four rays with the watertight test; hits[i] is what tree.intersect(rays[i])
-// gives. Incompatible rays (see packet_compatible) are traced one by one.
-inline void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
-    using namespace packet_detail;
-    if (!packet_compatible(rays)) {
-        for (int i = 0; i < 4; ++i) tree.intersect(rays[i], hits[i]);
-        return;
-    }
+namespace packet_detail {
+
+// The packet traversal of four compatible rays. Closest hit (AnyHit false): fills hits. Any hit:
+// returns the lanes that hit something, and stops once all lanes that entered the tree have.
+template <bool AnyHit>
+int traverse_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
     f4 origin[3], inverse[3], error[3], t0, t1, tmin, closest, best_u = simd4::splat(0.0f),
                                                             best_v = simd4::splat(0.0f);
     m4 lanes = simd4::splat_mask(false), found = simd4::splat_mask(false);
@@ -138,9 +136,11 @@ inline void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
         Todo todo[KdTree::max_supported_depth + 1];
         int todo_size = 0;
         std::uint32_t node_index = 0;
+        const int entered = simd4::bits(lanes);
         for (;;) {
-            // A lane whose hit is closer than this node's entry skips it (kdtree.hpp says why).
-            const m4 active = lanes & ~(found & (closest < t0));
+            // A lane whose hit is closer than this node's entry skips it (kdtree.hpp says why);
+            // for an any-hit query, a lane that hit anything is done.
+            const m4 active = AnyHit ? lanes & ~found : lanes & ~(found & (closest < t0));
             const KdNode node = nodes[node_index];
             if (simd4::any(active)) {
                 if (!node.is_leaf()) {
@@ -180,6 +180,11 @@ inline void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
                             if (hit[k] && !hit_within_bounds(corners[tri], rays[k].origin, rays[k].direction, t[k]))
                                 hit[k] = 0;
                     }
+                    if (AnyHit) {
+                        found |= hit;
+                        if (simd4::bits(found) == entered) return entered;
+                        continue;
+                    }
                     const m4 index = m4{1, 1, 1, 1} * std::int32_t(tri);
                     const m4 better = hit & (~found | (t < closest) | ((t == closest) & (index < best_triangle)));
                     closest = simd4::select(better, t, closest);
@@ -197,6 +202,7 @@ inline void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
             t1 = todo[todo_size].t1;
         }
     }
+    if (AnyHit) return simd4::bits(found);
     for (int i = 0; i < 4; ++i) {
         if (!found[i]) continue;
         hits[i].t = closest[i];
@@ -204,12 +210,38 @@ inline void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
         hits[i].v = best_v[i];
         hits[i].triangle = best_triangle[i];
     }
+    return simd4::bits(found);
+}
+
+}  // namespace packet_detail
+
+// Closest hits of four rays with the watertight test; hits[i] is what tree.intersect(rays[i])
+// gives. Incompatible rays (see packet_compatible) are traced one by one.
+inline void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
+    if (!packet_compatible(rays)) {
+        for (int i = 0; i < 4; ++i) tree.intersect(rays[i], hits[i]);
+        return;
+    }
+    packet_detail::traverse_packet<false>(tree, rays, hits);
+}
+
+// occluded[i] = tree.occluded(rays[i]) for four rays with the watertight test.
+inline void occluded_packet(const KdTree& tree, const Ray* rays, bool* occluded) {
+    if (!packet_compatible(rays)) {
+        for (int i = 0; i < 4; ++i) occluded[i] = tree.occluded(rays[i]);
+        return;
+    }
+    const int lanes = packet_detail::traverse_packet<true>(tree, rays, nullptr);
+    for (int i = 0; i < 4; ++i) occluded[i] = (lanes >> i) & 1;
 }
 
 #else
 
 inline void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
     for (int i = 0; i < 4; ++i) tree.intersect(rays[i], hits[i]);
+}
+inline void occluded_packet(const KdTree& tree, const Ray* rays, bool* occluded) {
+    for (int i = 0; i < 4; ++i) occluded[i] = tree.occluded(rays[i]);
 }
 
 #endif
@@ -222,6 +254,16 @@ inline void intersect_four(const Accel& accel, const RayT<typename Test::Real>* 
         intersect_packet(accel, rays, hits);
     } else {
         for (int i = 0; i < 4; ++i) accel.template intersect<Test>(rays[i], hits[i]);
+    }
+}
+
+// The any-hit twin of intersect_four.
+template <class Test, class Accel>
+inline void occluded_four(const Accel& accel, const RayT<typename Test::Real>* rays, bool* occluded) {
+    if constexpr (std::is_same_v<Accel, KdTree> && std::is_same_v<Test, WatertightTest>) {
+        occluded_packet(accel, rays, occluded);
+    } else {
+        for (int i = 0; i < 4; ++i) occluded[i] = accel.template occluded<Test>(rays[i]);
     }
 }
 

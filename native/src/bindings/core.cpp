@@ -92,7 +92,9 @@ py::array_t<bool> occluded_with(const Accel& accel, const py::handle& origins, c
     {
         py::gil_scoped_release release;
         parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
-            for (std::size_t i = b; i < e; ++i) o[i] = accel.template occluded<Test>(rays[i]);
+            std::size_t i = b;
+            for (; i + 4 <= e; i += 4) occluded_four<Test>(accel, &rays[i], o + i);
+            for (; i < e; ++i) o[i] = accel.template occluded<Test>(rays[i]);
         });
     }
     return out;
