@@ -21,6 +21,15 @@
 
 namespace kdcast {
 
+// How the builder gets each node's sorted events; both build the identical tree.
+enum class BuildAlgorithm : std::uint8_t {
+    // O(N log^2 N) (section 4.2): gather and sort every node's events afresh.
+    nlog2n = 0,
+    // O(N log N) (section 5): sort once at the root; a split splices the parent's sorted events
+    // into the children's and sorts only the events of the triangles it clipped.
+    nlogn = 1,
+};
+
 struct SweepConfig {
     // K_T: cost of one traversal step. Higher values make splits look expensive: shallower trees.
     float traversal_cost = 15.0f;
@@ -40,6 +49,9 @@ struct SweepConfig {
     bool clip = true;
     // Worker threads for the build (<= 0: all cores). Parallel subtrees give the same tree.
     int threads = 0;
+    // nlogn trades the per-node gather and sort for a splice and merge (more memory: every node
+    // keeps its three sorted event lists until it is split). The tree is the same either way.
+    BuildAlgorithm algorithm = BuildAlgorithm::nlog2n;
 };
 
 // Which child the triangles lying in the split plane go to.

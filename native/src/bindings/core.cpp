@@ -4,6 +4,7 @@
 
 #include <memory>
 #include <optional>
+#include <string>
 
 #include "common.hpp"
 #include "kdcast/brute_force.hpp"
@@ -119,6 +120,12 @@ SweepConfig make_config(double traversal_cost, double intersection_cost, double 
     return c;
 }
 
+BuildAlgorithm algorithm_arg(const std::string& name) {
+    if (name == "nlog2n") return BuildAlgorithm::nlog2n;
+    if (name == "nlogn") return BuildAlgorithm::nlogn;
+    throw py::value_error("algorithm must be 'nlog2n' or 'nlogn', got '" + name + "'");
+}
+
 [[noreturn]] void raise_cancelled(const char* what) {
     // kdcast.Cancelled is registered by the renderer's bindings; look it up at call time so the
     // registration order of the binding files does not matter.
@@ -130,9 +137,10 @@ SweepConfig make_config(double traversal_cost, double intersection_cost, double 
 std::shared_ptr<KdTree> build_tree(const py::handle& vertices, const py::handle& triangles, double traversal_cost,
                                    double intersection_cost, double empty_bonus, std::optional<int> max_depth,
                                    bool clip, const py::handle& threads, const py::handle& progress,
-                                   double max_duplication) {
-    const SweepBuilder builder(
-        make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads, max_duplication));
+                                   double max_duplication, const std::string& algorithm) {
+    SweepConfig config = make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads, max_duplication);
+    config.algorithm = algorithm_arg(algorithm);
+    const SweepBuilder builder(config);
     if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
         throw py::type_error("progress must be a callable taking the finished fraction, or None");
     Mesh mesh = mesh_from_arrays(vertices, triangles);
@@ -299,7 +307,10 @@ void bind_core(py::module_& m) {
              py::arg("traversal_cost") = 15.0, py::arg("intersection_cost") = 20.0, py::arg("empty_bonus") = 0.8,
              py::arg("max_depth") = py::none(), py::arg("clip") = true, py::arg("threads") = py::none(),
              py::arg("progress") = py::none(), py::arg("max_duplication") = SweepConfig().max_duplication,
+             py::arg("algorithm") = "nlog2n",
              "Builds the tree. max_duplication bounds the references at that many per triangle.\n"
+             "algorithm: 'nlog2n' (sort every node's events) or 'nlogn' (sort once at the root, then\n"
+             "splice and merge); both build the identical tree.\n"
              "progress(fraction) -> bool is called from this thread about every 40 ms;\n"
              "returning False stops the build and raises kdcast.Cancelled.")
         .def_property_readonly("stats", [](const KdTree& t) { return stats_dict(t.stats()); })

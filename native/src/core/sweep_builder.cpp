@@ -87,18 +87,20 @@ inline double surface_area(const BBox3f& b) {
 KDCAST_STEP_BEGIN(gather)
 // Step 1. One planar event where the clipped bounds have no extent along `axis`, else a start
 // and an end event. The bounds were clipped to this node's voxel when the reference was made.
+inline void append_events(const BBox3f& box, int axis, std::uint32_t ref, std::vector<EventKey>& events) {
+    const float lo = box.lower[axis], hi = box.upper[axis];
+    if (lo == hi) {
+        events.push_back(make_key(lo, EventType::planar, ref));
+    } else {
+        events.push_back(make_key(lo, EventType::start, ref));
+        events.push_back(make_key(hi, EventType::end, ref));
+    }
+}
+
 void gather_events(const std::vector<Ref>& refs, int axis, std::vector<EventKey>& events) {
     events.clear();
     events.reserve(2 * refs.size());
-    for (std::uint32_t i = 0; i < refs.size(); ++i) {
-        const float lo = refs[i].box.lower[axis], hi = refs[i].box.upper[axis];
-        if (lo == hi) {
-            events.push_back(make_key(lo, EventType::planar, i));
-        } else {
-            events.push_back(make_key(lo, EventType::start, i));
-            events.push_back(make_key(hi, EventType::end, i));
-        }
-    }
+    for (std::uint32_t i = 0; i < refs.size(); ++i) append_events(refs[i].box, axis, i, events);
 }
 KDCAST_STEP_END(gather)
 
@@ -250,28 +252,49 @@ KDCAST_STEP_END(clip)
 
 // ---------------------------------------------------------------------------------------------
 KDCAST_STEP_BEGIN(classify)
+// Where classify_and_clip put each of the parent's references, for the O(N log N) builder: the
+// references that went to one side unchanged keep their (sorted) events, renumbered; the clipped
+// ones get new bounds and so new events.
+struct Destinations {
+    static constexpr std::uint32_t clipped = 0xffffffffu;
+    static constexpr std::uint32_t right_bit = 0x80000000u;
+    std::vector<std::uint32_t> of_ref;           // per parent reference: child index | right_bit, or clipped
+    std::vector<std::uint32_t> clipped_refs[2];  // per child (left, right): indices of its clipped references
+};
+
 // Step 7. Left, right or both: a triangle ending at the plane goes left, one starting at it goes
 // right, one lying in it follows the chosen planar side, and a straddling one is clipped to each
-// child and kept only where some of it remains.
+// child and kept only where some of it remains. Both children keep the parent's order.
 void classify_and_clip(const Mesh& mesh, const std::vector<Ref>& refs, const SplitCandidate& split,
                        const BBox3f& left_voxel, const BBox3f& right_voxel, bool clip, std::vector<Ref>& left,
-                       std::vector<Ref>& right) {
+                       std::vector<Ref>& right, Destinations* dest = nullptr) {
     const int k = split.axis;
     const float p = split.position;
     left.reserve(split.n_left + split.n_planar);
     right.reserve(split.n_right + split.n_planar);
-    for (const Ref& r : refs) {
+    if (dest) {
+        dest->of_ref.resize(refs.size());
+        dest->clipped_refs[0].clear();
+        dest->clipped_refs[1].clear();
+    }
+    for (std::uint32_t i = 0; i < refs.size(); ++i) {
+        const Ref& r = refs[i];
         const float lo = r.box.lower[k], hi = r.box.upper[k];
-        if (lo == p && hi == p) {
-            (split.side == PlanarSide::left ? left : right).push_back(r);
-        } else if (hi <= p) {
-            left.push_back(r);
-        } else if (lo >= p) {
-            right.push_back(r);
+        const bool planar = lo == p && hi == p;
+        if (planar || hi <= p || lo >= p) {
+            const bool to_right = planar ? split.side == PlanarSide::right : lo >= p;
+            std::vector<Ref>& side = to_right ? right : left;
+            if (dest) dest->of_ref[i] = std::uint32_t(side.size()) | (to_right ? Destinations::right_bit : 0u);
+            side.push_back(r);
         } else {
             const TriangleVertices& tri = mesh.corners(r.triangle);
             const BBox3f lb = clip_reference(tri, r.box, left_voxel, clip);
             const BBox3f rb = clip_reference(tri, r.box, right_voxel, clip);
+            if (dest) {
+                dest->of_ref[i] = Destinations::clipped;
+                if (!lb.empty()) dest->clipped_refs[0].push_back(std::uint32_t(left.size()));
+                if (!rb.empty()) dest->clipped_refs[1].push_back(std::uint32_t(right.size()));
+            }
             if (!lb.empty()) left.push_back({r.triangle, lb});
             if (!rb.empty()) right.push_back({r.triangle, rb});
         }
@@ -280,6 +303,39 @@ void classify_and_clip(const Mesh& mesh, const std::vector<Ref>& refs, const Spl
 KDCAST_STEP_END(classify)
 
 // ---------------------------------------------------------------------------------------------
+// The O(N log N) builder's replacement for gather + sort in the children (section 5): the events
+// of references that went to one side unchanged are copied in order (renumbered: the children
+// keep the parent's reference order, so the keys stay sorted), the few clipped references' events
+// are gathered and sorted on their own, and the two sorted lists are merged. Every list ends up
+// exactly as gather + sort would have made it for the child.
+
+// Merges the sorted `extra` into the sorted `events` from the back, in place.
+void merge_sorted(std::vector<EventKey>& events, const std::vector<EventKey>& extra) {
+    std::size_t i = events.size(), j = extra.size();
+    events.resize(i + j);
+    for (std::size_t k = events.size(); j > 0;) {
+        if (i > 0 && events[i - 1] > extra[j - 1]) events[--k] = events[--i];
+        else events[--k] = extra[--j];
+    }
+}
+
+void splice_events(const std::vector<EventKey>& parent, const Destinations& dest, std::vector<EventKey>& left,
+                   std::vector<EventKey>& right) {
+    for (const EventKey e : parent) {
+        const std::uint32_t d = dest.of_ref[key_ref(e)];
+        if (d == Destinations::clipped) continue;
+        const EventKey renumbered = (e & ~EventKey(ref_index_mask)) | (d & ref_index_mask);
+        (d & Destinations::right_bit ? right : left).push_back(renumbered);
+    }
+}
+
+void add_clipped_events(const std::vector<Ref>& refs, const std::vector<std::uint32_t>& clipped, int axis,
+                        std::vector<EventKey>& events, std::vector<EventKey>& extra, std::vector<EventKey>& scratch) {
+    extra.clear();
+    for (const std::uint32_t i : clipped) append_events(refs[i].box, axis, i, extra);
+    sort_events(extra, scratch);  // `clipped` is in reference order, as the radix sort needs
+    merge_sorted(events, extra);
+}
 
 // Nodes and leaf references of one (sub)tree, indices relative to its own arrays.
 struct TreeOutput {
@@ -300,6 +356,18 @@ struct TreeOutput {
 struct Scratch {
     std::vector<EventKey> events[3];
     std::vector<EventKey> sort_buffer[3];
+    Destinations destinations;
+};
+
+// What one node owns while it waits to be built.
+struct NodeRefs {
+    std::vector<Ref> refs;
+    std::vector<EventKey> events[3];  // O(N log N) builder only: each axis' events of `refs`, sorted
+
+    void release() {
+        std::vector<Ref>().swap(refs);
+        for (auto& e : events) std::vector<EventKey>().swap(e);
+    }
 };
 
 // Recursion state shared by every node of one build.
@@ -308,14 +376,24 @@ public:
     BuildJob(const Mesh& mesh, const SweepConfig& config, int max_depth, BuildMonitor* monitor = nullptr)
         : mesh_(mesh), config_(config), max_depth_(max_depth), monitor_(monitor),
           cost_{config.traversal_cost, config.intersection_cost, config.empty_bonus},
+          presorted_(config.algorithm == BuildAlgorithm::nlogn),
           spare_threads_(resolve_threads(config.threads) - 1) {}
+
+    // The root's events for the O(N log N) builder: the only full gather and sort of the build.
+    void sort_root_events(NodeRefs& root, Scratch& scratch) {
+        for_each_axis(root.refs.size(), [&](int axis) {
+            gather_events(root.refs, axis, root.events[axis]);
+            sort_events(root.events[axis], scratch.sort_buffer[axis]);
+        });
+    }
 
     // `share`: this node's part of the whole build, for progress (see BuildMonitor).
     // `growth`: references per original triangle along the path to this node (1 at the root).
-    void build_node(std::vector<Ref>& refs, const BBox3f& voxel, int depth, double share, double growth,
+    void build_node(NodeRefs& node, const BBox3f& voxel, int depth, double share, double growth,
                     TreeOutput& out, Scratch& scratch) {
         if (monitor_ && monitor_->cancelled()) throw BuildCancelled();
-        const SplitCandidate best = find_best_split(refs, voxel, scratch);
+        const std::vector<Ref>& refs = node.refs;
+        const SplitCandidate best = find_best_split(node, voxel, scratch);
         // Clipping can only drop references, so the counts before it bound the children's.
         const double child_growth = growth * split_growth(best, refs.size());
         if (should_terminate(best, cost_.leaf_cost(refs.size()), depth, max_depth_, child_growth,
@@ -327,11 +405,11 @@ public:
         BBox3f left_voxel = voxel, right_voxel = voxel;
         left_voxel.upper[best.axis] = best.position;
         right_voxel.lower[best.axis] = best.position;
-        std::vector<Ref> left, right;
-        classify_and_clip(mesh_, refs, best, left_voxel, right_voxel, config_.clip, left, right);
-        std::vector<Ref>().swap(refs);  // the parent's list is no longer needed: free it now
-        const double children = double(std::max<std::size_t>(left.size() + right.size(), 1));
-        const double left_share = share * double(left.size()) / children;
+        NodeRefs left, right;
+        split_node(node, best, left_voxel, right_voxel, left, right, scratch);
+        node.release();  // the parent's lists are no longer needed: free them now
+        const double children = double(std::max<std::size_t>(left.refs.size() + right.refs.size(), 1));
+        const double left_share = share * double(left.refs.size()) / children;
         const double right_share = share - left_share;
 
         const std::size_t self = out.nodes.size();
@@ -339,7 +417,7 @@ public:
         out.nodes.push_back(KdNode());
         // Big subtrees go to another thread while one is free; the result is spliced in after
         // the below child, so the node order (and the tree) is the same as a sequential build.
-        if (right.size() >= parallel_grain && take_thread()) {
+        if (right.refs.size() >= parallel_grain && take_thread()) {
             TreeOutput above;
             std::exception_ptr error;
             std::thread worker([&] {
@@ -368,37 +446,72 @@ public:
         }
     }
 
-    // Gather, sort and sweep each axis; big nodes sweep their three axes on spare threads.
-    SplitCandidate find_best_split(const std::vector<Ref>& refs, const BBox3f& voxel, Scratch& scratch,
+    // Gather, sort and sweep each axis (the O(N log N) builder has its events sorted already);
+    // big nodes sweep their three axes on spare threads.
+    SplitCandidate find_best_split(const NodeRefs& node, const BBox3f& voxel, Scratch& scratch,
                                    SweepTrace* trace = nullptr) {
+        const std::vector<Ref>& refs = node.refs;
         SplitCandidate per_axis[3];
         auto run_axis = [&](int axis) {
-            std::vector<EventKey>& events = scratch.events[axis];
-            gather_events(refs, axis, events);
-            sort_events(events, scratch.sort_buffer[axis]);
-            sweep_axis(events, refs.size(), axis, voxel, cost_, per_axis[axis], trace);
+            const std::vector<EventKey>* events = &node.events[axis];
+            if (!presorted_) {
+                gather_events(refs, axis, scratch.events[axis]);
+                sort_events(scratch.events[axis], scratch.sort_buffer[axis]);
+                events = &scratch.events[axis];
+            }
+            sweep_axis(*events, refs.size(), axis, voxel, cost_, per_axis[axis], trace);
             if (trace) {
-                for (EventKey k : events)
+                for (EventKey k : *events)
                     trace->events[axis].push_back({key_position(k), refs[key_ref(k)].triangle, key_type(k)});
             }
         };
-        int helpers = 0;
-        if (!trace && refs.size() >= parallel_grain) helpers = take_threads(2);
-        if (helpers > 0) {
-            parallel_for(3, 1, helpers + 1, [&](std::size_t b, std::size_t e) {
-                for (std::size_t a = b; a < e; ++a) run_axis(int(a));
-            });
-            give_threads(helpers);
-        } else {
+        if (trace) {
             for (int axis = 0; axis < 3; ++axis) run_axis(axis);
+        } else {
+            for_each_axis(refs.size(), run_axis);
         }
         return choose_split_plane(per_axis);
+    }
+
+    // Classify and clip into the children; the O(N log N) builder also hands each child its sorted
+    // events: the parent's spliced, merged with the clipped references' new ones.
+    void split_node(const NodeRefs& node, const SplitCandidate& split, const BBox3f& left_voxel,
+                    const BBox3f& right_voxel, NodeRefs& left, NodeRefs& right, Scratch& scratch) {
+        if (!presorted_) {
+            classify_and_clip(mesh_, node.refs, split, left_voxel, right_voxel, config_.clip, left.refs, right.refs);
+            return;
+        }
+        Destinations& dest = scratch.destinations;
+        classify_and_clip(mesh_, node.refs, split, left_voxel, right_voxel, config_.clip, left.refs, right.refs, &dest);
+        for_each_axis(node.refs.size(), [&](int axis) {
+            left.events[axis].reserve(2 * left.refs.size());
+            right.events[axis].reserve(2 * right.refs.size());
+            splice_events(node.events[axis], dest, left.events[axis], right.events[axis]);
+            add_clipped_events(left.refs, dest.clipped_refs[0], axis, left.events[axis], scratch.events[axis],
+                               scratch.sort_buffer[axis]);
+            add_clipped_events(right.refs, dest.clipped_refs[1], axis, right.events[axis], scratch.events[axis],
+                               scratch.sort_buffer[axis]);
+        });
     }
 
     const CostModel& cost() const { return cost_; }
 
 private:
     static constexpr std::size_t parallel_grain = 4096;
+
+    // Runs fn(axis) for the three axes, on spare threads when the node is big enough.
+    template <class Fn>
+    void for_each_axis(std::size_t n_refs, Fn&& fn) {
+        const int helpers = n_refs >= parallel_grain ? take_threads(2) : 0;
+        if (helpers > 0) {
+            parallel_for(3, 1, helpers + 1, [&](std::size_t b, std::size_t e) {
+                for (std::size_t a = b; a < e; ++a) fn(int(a));
+            });
+            give_threads(helpers);
+        } else {
+            for (int axis = 0; axis < 3; ++axis) fn(axis);
+        }
+    }
 
     void make_leaf(const std::vector<Ref>& refs, TreeOutput& out) {
         if (out.nodes.size() >= KdNode::max_index) throw std::length_error("kd-tree: more than 2^30 nodes");
@@ -424,6 +537,7 @@ private:
     const int max_depth_;
     BuildMonitor* monitor_;
     const CostModel cost_;
+    const bool presorted_;  // the O(N log N) builder: nodes arrive with their events sorted
     std::atomic<int> spare_threads_;
 };
 
@@ -492,12 +606,14 @@ KdTree SweepBuilder::build(Mesh mesh, BuildMonitor* monitor) const {
     int max_depth = config_.max_depth < 0 ? default_max_depth(mesh.size()) : config_.max_depth;
     max_depth = std::min(max_depth, KdTree::max_supported_depth);
 
-    std::vector<Ref> refs = root_references(mesh);
-    const BBox3f bounds = refs.empty() ? BBox3f(Vec3f(0, 0, 0), Vec3f(0, 0, 0)) : root_voxel(refs);
+    NodeRefs root;
+    root.refs = root_references(mesh);
+    const BBox3f bounds = root.refs.empty() ? BBox3f(Vec3f(0, 0, 0), Vec3f(0, 0, 0)) : root_voxel(root.refs);
     BuildJob job(mesh, config_, max_depth, monitor);
     TreeOutput out;
     Scratch scratch;
-    job.build_node(refs, bounds, 0, 1.0, 1.0, out, scratch);
+    if (config_.algorithm == BuildAlgorithm::nlogn) job.sort_root_events(root, scratch);
+    job.build_node(root, bounds, 0, 1.0, 1.0, out, scratch);
     out.nodes.shrink_to_fit();
     out.refs.shrink_to_fit();
 
@@ -511,7 +627,8 @@ KdTree SweepBuilder::build(Mesh mesh, BuildMonitor* monitor) const {
 SweepTrace SweepBuilder::trace(const Mesh& mesh, const BBox3f& voxel) const {
     check_config(config_);
     SweepTrace trace;
-    std::vector<Ref> refs;
+    NodeRefs node;
+    std::vector<Ref>& refs = node.refs;
     for (std::uint32_t i = 0; i < mesh.size(); ++i) {
         if (mesh.degenerate(i)) continue;
         const BBox3f b = clip_reference(mesh.corners(i), mesh.triangle_bounds(i), voxel, config_.clip);
@@ -519,7 +636,8 @@ SweepTrace SweepBuilder::trace(const Mesh& mesh, const BBox3f& voxel) const {
     }
     BuildJob job(mesh, config_, KdTree::max_supported_depth);
     Scratch scratch;
-    trace.best = job.find_best_split(refs, voxel, scratch, &trace);
+    if (config_.algorithm == BuildAlgorithm::nlogn) job.sort_root_events(node, scratch);
+    trace.best = job.find_best_split(node, voxel, scratch, &trace);
     trace.leaf_cost = job.cost().leaf_cost(refs.size());
     trace.split = !should_terminate(trace.best, trace.leaf_cost, 0, KdTree::max_supported_depth,
                                     split_growth(trace.best, refs.size()), config_.max_duplication);
