@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 #include <thread>
 
@@ -116,24 +117,30 @@ void sort_events(std::vector<EventKey>& events, std::vector<EventKey>& scratch) 
         std::sort(events.begin(), events.end());
         return;
     }
-    // Bits 30..63 carry position and type: three passes of 11, 11 and 12 bits.
+    // Bits 30..63 carry position and type: three passes of 11, 11 and 12 bits. One read counts
+    // all three digits; a digit that every key shares (the sign and exponent bits, in a small
+    // voxel) needs no pass.
     constexpr int shifts[3] = {30, 41, 52};
-    constexpr int widths[3] = {11, 11, 12};
-    scratch.resize(events.size());
-    std::vector<std::size_t> count(std::size_t(1) << 12);
+    constexpr EventKey masks[3] = {(1u << 11) - 1, (1u << 11) - 1, (1u << 12) - 1};
+    const std::size_t n = events.size();
+    std::vector<std::uint32_t> counts(std::size_t(3) << 12, 0u);
+    std::uint32_t* count[3] = {counts.data(), counts.data() + (1 << 12), counts.data() + (2 << 12)};
+    for (const EventKey e : events)
+        for (int pass = 0; pass < 3; ++pass) ++count[pass][(e >> shifts[pass]) & masks[pass]];
+    scratch.resize(n);
     EventKey* src = events.data();
     EventKey* dst = scratch.data();
     for (int pass = 0; pass < 3; ++pass) {
         const int shift = shifts[pass];
-        const EventKey mask = (EventKey(1) << widths[pass]) - 1;
-        std::fill(count.begin(), count.end(), 0);
-        for (std::size_t i = 0; i < events.size(); ++i) ++count[(src[i] >> shift) & mask];
-        std::size_t sum = 0;
-        for (std::size_t& c : count) { const std::size_t n = c; c = sum; sum += n; }
-        for (std::size_t i = 0; i < events.size(); ++i) dst[count[(src[i] >> shift) & mask]++] = src[i];
+        const EventKey mask = masks[pass];
+        std::uint32_t* c = count[pass];
+        if (c[(src[0] >> shift) & mask] == n) continue;
+        std::uint32_t sum = 0;
+        for (EventKey d = 0; d <= mask; ++d) { const std::uint32_t k = c[d]; c[d] = sum; sum += k; }
+        for (std::size_t i = 0; i < n; ++i) dst[c[(src[i] >> shift) & mask]++] = src[i];
         std::swap(src, dst);
     }
-    if (src != events.data()) std::copy(src, src + events.size(), events.data());
+    if (src != events.data()) std::copy(src, src + n, events.data());
 }
 KDCAST_STEP_END(sort)
 
@@ -141,10 +148,10 @@ KDCAST_STEP_END(sort)
 KDCAST_STEP_BEGIN(group)
 // Step 3. Counts the events at the plane position of events[i]: p- ends, p| planars, p+ starts.
 // Returns the index of the first event of the next position.
-std::size_t group_events(const std::vector<EventKey>& events, std::size_t i, EventGroup& group) {
+std::size_t group_events(const EventKey* events, std::size_t n_events, std::size_t i, EventGroup& group) {
     const std::uint32_t plane_bits = std::uint32_t(events[i] >> 32);
     group = EventGroup{key_position(events[i]), 0, 0, 0};
-    for (; i < events.size() && std::uint32_t(events[i] >> 32) == plane_bits; ++i) {
+    for (; i < n_events && std::uint32_t(events[i] >> 32) == plane_bits; ++i) {
         switch (key_type(events[i])) {
             case EventType::end: ++group.ends; break;
             case EventType::planar: ++group.planars; break;
@@ -160,7 +167,7 @@ KDCAST_STEP_BEGIN(sweep)
 // Step 4. Sweeps one axis keeping N_L, N_P, N_R incrementally and evaluates every candidate plane
 // strictly inside the voxel twice: planar triangles on the left, then on the right. Keeps the
 // cheapest in `best` (ties: the earlier candidate, so the result never depends on timing).
-void sweep_axis(const std::vector<EventKey>& events, std::size_t n_refs, int axis, const BBox3f& voxel,
+void sweep_axis(const EventKey* events, std::size_t n_events, std::size_t n_refs, int axis, const BBox3f& voxel,
                 const CostModel& cost, SplitCandidate& best, SweepTrace* trace) {
     const double sa = surface_area(voxel);
     if (!(sa > 0.0)) return;  // a voxel without area has no plane worth testing
@@ -170,8 +177,8 @@ void sweep_axis(const std::vector<EventKey>& events, std::size_t n_refs, int axi
     const double lo = voxel.lower[axis], hi = voxel.upper[axis];
     std::uint32_t n_left = 0, n_right = std::uint32_t(n_refs);
     EventGroup g;
-    for (std::size_t i = 0; i < events.size();) {
-        i = group_events(events, i, g);
+    for (std::size_t i = 0; i < n_events;) {
+        i = group_events(events, n_events, i, g);
         if (trace) trace->groups[axis].push_back(g);
         const std::uint32_t n_planar = g.planars;
         n_right -= g.planars + g.ends;
@@ -309,32 +316,54 @@ KDCAST_STEP_END(classify)
 // are gathered and sorted on their own, and the two sorted lists are merged. Every list ends up
 // exactly as gather + sort would have made it for the child.
 
-// Merges the sorted `extra` into the sorted `events` from the back, in place.
-void merge_sorted(std::vector<EventKey>& events, const std::vector<EventKey>& extra) {
-    std::size_t i = events.size(), j = extra.size();
-    events.resize(i + j);
-    for (std::size_t k = events.size(); j > 0;) {
+// A node's sorted events of all three axes in one block (one allocation per node): axis a's
+// count[a] events start at a * stride, stride = 2 * references, room for the most there can be.
+struct EventBlock {
+    std::unique_ptr<EventKey[]> keys;
+    std::size_t stride = 0, count[3] = {0, 0, 0};
+
+    void allocate(std::size_t n_refs) {
+        stride = 2 * n_refs;
+        keys.reset(new EventKey[3 * stride]);  // uninitialised: every key is written before it is read
+        count[0] = count[1] = count[2] = 0;
+    }
+    EventKey* axis(int a) { return keys.get() + std::size_t(a) * stride; }
+    const EventKey* axis(int a) const { return keys.get() + std::size_t(a) * stride; }
+};
+
+// Merges the sorted `extra` into the sorted events[0, count) from the back, in place.
+void merge_sorted(EventKey* events, std::size_t& count, const std::vector<EventKey>& extra) {
+    std::size_t i = count, j = extra.size();
+    count += extra.size();
+    for (std::size_t k = count; j > 0;) {
         if (i > 0 && events[i - 1] > extra[j - 1]) events[--k] = events[--i];
         else events[--k] = extra[--j];
     }
 }
 
-void splice_events(const std::vector<EventKey>& parent, const Destinations& dest, std::vector<EventKey>& left,
-                   std::vector<EventKey>& right) {
-    for (const EventKey e : parent) {
-        const std::uint32_t d = dest.of_ref[key_ref(e)];
+void splice_events(const EventKey* parent, std::size_t n, const Destinations& dest, EventKey* left,
+                   std::size_t& n_left, EventKey* right, std::size_t& n_right) {
+    const std::uint32_t* of_ref = dest.of_ref.data();
+    std::size_t l = 0, r = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const EventKey e = parent[i];
+        const std::uint32_t d = of_ref[key_ref(e)];
         if (d == Destinations::clipped) continue;
         const EventKey renumbered = (e & ~EventKey(ref_index_mask)) | (d & ref_index_mask);
-        (d & Destinations::right_bit ? right : left).push_back(renumbered);
+        if (d & Destinations::right_bit) right[r++] = renumbered;
+        else left[l++] = renumbered;
     }
+    n_left = l;
+    n_right = r;
 }
 
 void add_clipped_events(const std::vector<Ref>& refs, const std::vector<std::uint32_t>& clipped, int axis,
-                        std::vector<EventKey>& events, std::vector<EventKey>& extra, std::vector<EventKey>& scratch) {
+                        EventBlock& block, std::vector<EventKey>& extra, std::vector<EventKey>& scratch) {
+    if (clipped.empty()) return;
     extra.clear();
     for (const std::uint32_t i : clipped) append_events(refs[i].box, axis, i, extra);
     sort_events(extra, scratch);  // `clipped` is in reference order, as the radix sort needs
-    merge_sorted(events, extra);
+    merge_sorted(block.axis(axis), block.count[axis], extra);
 }
 
 // Nodes and leaf references of one (sub)tree, indices relative to its own arrays.
@@ -362,11 +391,11 @@ struct Scratch {
 // What one node owns while it waits to be built.
 struct NodeRefs {
     std::vector<Ref> refs;
-    std::vector<EventKey> events[3];  // O(N log N) builder only: each axis' events of `refs`, sorted
+    EventBlock events;  // O(N log N) builder only: each axis' events of `refs`, sorted
 
     void release() {
         std::vector<Ref>().swap(refs);
-        for (auto& e : events) std::vector<EventKey>().swap(e);
+        events = EventBlock();
     }
 };
 
@@ -381,9 +410,13 @@ public:
 
     // The root's events for the O(N log N) builder: the only full gather and sort of the build.
     void sort_root_events(NodeRefs& root, Scratch& scratch) {
+        root.events.allocate(root.refs.size());
         for_each_axis(root.refs.size(), [&](int axis) {
-            gather_events(root.refs, axis, root.events[axis]);
-            sort_events(root.events[axis], scratch.sort_buffer[axis]);
+            std::vector<EventKey>& events = scratch.events[axis];
+            gather_events(root.refs, axis, events);
+            sort_events(events, scratch.sort_buffer[axis]);
+            std::copy(events.begin(), events.end(), root.events.axis(axis));
+            root.events.count[axis] = events.size();
         });
     }
 
@@ -453,16 +486,19 @@ public:
         const std::vector<Ref>& refs = node.refs;
         SplitCandidate per_axis[3];
         auto run_axis = [&](int axis) {
-            const std::vector<EventKey>* events = &node.events[axis];
+            const EventKey* events = node.events.axis(axis);
+            std::size_t n_events = node.events.count[axis];
             if (!presorted_) {
                 gather_events(refs, axis, scratch.events[axis]);
                 sort_events(scratch.events[axis], scratch.sort_buffer[axis]);
-                events = &scratch.events[axis];
+                events = scratch.events[axis].data();
+                n_events = scratch.events[axis].size();
             }
-            sweep_axis(*events, refs.size(), axis, voxel, cost_, per_axis[axis], trace);
+            sweep_axis(events, n_events, refs.size(), axis, voxel, cost_, per_axis[axis], trace);
             if (trace) {
-                for (EventKey k : *events)
-                    trace->events[axis].push_back({key_position(k), refs[key_ref(k)].triangle, key_type(k)});
+                for (std::size_t i = 0; i < n_events; ++i)
+                    trace->events[axis].push_back(
+                        {key_position(events[i]), refs[key_ref(events[i])].triangle, key_type(events[i])});
             }
         };
         if (trace) {
@@ -483,13 +519,14 @@ public:
         }
         Destinations& dest = scratch.destinations;
         classify_and_clip(mesh_, node.refs, split, left_voxel, right_voxel, config_.clip, left.refs, right.refs, &dest);
+        left.events.allocate(left.refs.size());
+        right.events.allocate(right.refs.size());
         for_each_axis(node.refs.size(), [&](int axis) {
-            left.events[axis].reserve(2 * left.refs.size());
-            right.events[axis].reserve(2 * right.refs.size());
-            splice_events(node.events[axis], dest, left.events[axis], right.events[axis]);
-            add_clipped_events(left.refs, dest.clipped_refs[0], axis, left.events[axis], scratch.events[axis],
+            splice_events(node.events.axis(axis), node.events.count[axis], dest, left.events.axis(axis),
+                          left.events.count[axis], right.events.axis(axis), right.events.count[axis]);
+            add_clipped_events(left.refs, dest.clipped_refs[0], axis, left.events, scratch.events[axis],
                                scratch.sort_buffer[axis]);
-            add_clipped_events(right.refs, dest.clipped_refs[1], axis, right.events[axis], scratch.events[axis],
+            add_clipped_events(right.refs, dest.clipped_refs[1], axis, right.events, scratch.events[axis],
                                scratch.sort_buffer[axis]);
         });
     }
