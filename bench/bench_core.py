@@ -30,6 +30,7 @@ import geometry  # noqa: E402  (the scene generators the native tests use)
 import kdcast  # noqa: E402
 
 THREADS = (1, 2)
+ALGORITHMS = ("nlog2n", "nlogn")  # the default O(N log^2 N) sweep and the O(N log N) splice-and-merge
 TARGETS = {
     "build_100k_1thread_s": ("build of ~100k triangles, 1 thread", "<=", 0.8),
     "build_1m_1thread_s": ("build of ~1M triangles, 1 thread", "<=", 8.0),
@@ -80,6 +81,18 @@ def best_time(fn, repeat):
     return best, best_cpu, result
 
 
+def same_tree(a, b):
+    """Whether two trees are identical: node boxes, depths, leaf flags and leaf triangle lists."""
+    for x, y in zip(a.boxes(), b.boxes()):
+        if not np.array_equal(x, y):
+            return False
+    if not np.array_equal(a.leaf_mask(), b.leaf_mask()):
+        return False
+    leaves = lambda t: [np.asarray(x) for x in t.leaf_triangles() if x is not None]  # noqa: E731
+    la, lb = leaves(a), leaves(b)
+    return len(la) == len(lb) and all(np.array_equal(x, y) for x, y in zip(la, lb))
+
+
 def scenes(sizes, quick):
     out = []
     for n in sizes:
@@ -99,22 +112,34 @@ def run_scene(name, make_mesh, camera, args):
     big = n_tri >= 500_000
     repeat_build = 1 if big else args.repeat
 
-    record = {"scene": name, "triangles": n_tri, "build": {}, "queries": {}}
+    # "build" is the default algorithm (nlog2n); "build_nlogn" the O(N log N) builder.
+    record = {"scene": name, "triangles": n_tri, "build": {}, "build_nlogn": {}, "queries": {}}
     tree = None
-    for threads in THREADS:
-        tree = None  # free the previous tree so the RSS growth is this tree's
-        rss_before = rss_bytes()
-        seconds, cpu, tree = best_time(lambda: kdcast.KdTree(vertices, triangles, threads=threads), repeat_build)
-        rss_after = rss_bytes()
-        record["build"][str(threads)] = {"seconds": seconds, "cpu_seconds": cpu,
+    trees = {}
+    for algorithm in ALGORITHMS:
+        key = "build" if algorithm == "nlog2n" else "build_" + algorithm
+        for threads in THREADS:
+            tree = None  # free the previous tree so the RSS growth is this tree's
+            rss_before = rss_bytes()
+            seconds, cpu, tree = best_time(
+                lambda: kdcast.KdTree(vertices, triangles, threads=threads, algorithm=algorithm), repeat_build)
+            rss_after = rss_bytes()
+            record[key][str(threads)] = {"seconds": seconds, "cpu_seconds": cpu,
                                          "stats_build_seconds": tree.stats["build_seconds"],
                                          "rss_growth_bytes": None if rss_before is None else rss_after - rss_before}
-        print(f"  build threads={threads}: {seconds:.3f} s wall, {cpu:.3f} s CPU", flush=True)
+            print(f"  build {algorithm:6s} threads={threads}: {seconds:.3f} s wall, {cpu:.3f} s CPU", flush=True)
+        trees[algorithm] = tree
+    record["nlogn_identical"] = same_tree(trees["nlog2n"], trees["nlogn"])
+    print(f"  nlogn tree identical to nlog2n tree: {record['nlogn_identical']}", flush=True)
+    tree = trees.pop("nlog2n")
+    trees.clear()
     stats = dict(tree.stats)
     record["stats"] = stats
     record["bytes_per_triangle"] = stats["memory_bytes"] / max(1, n_tri)
     record["references_per_triangle"] = stats["references"] / max(1, n_tri)
 
+    if args.build_only:
+        return record
     side = args.camera_size
     primary = geometry.camera_rays(camera[0], camera[1], side, side)
     lower, upper = geometry.bounds(mesh)
@@ -177,6 +202,15 @@ def print_table(records, targets, info):
     print(f"machine: {info['cpu_model']}, {info['cpus']} CPUs ({info.get('cores_per_socket', '?')} cores/socket, "
           f"{info.get('threads_per_core', '?')} threads/core); date {info['date']}; load average "
           f"{info.get('load_average_at_start')} -> {info.get('load_average_at_end')} (other jobs share the CPUs)")
+    print("builds (s, best of --repeat; 1 thread / 2 threads); nlogn: the O(N log N) builder:")
+    for r in records:
+        b, c = r["build"], r["build_nlogn"]
+        print(f"  {r['scene']:14s} {r['triangles']:8d}  nlog2n {b['1']['seconds']:8.3f} / {b['2']['seconds']:8.3f}"
+              f"   nlogn {c['1']['seconds']:8.3f} / {c['2']['seconds']:8.3f}"
+              f"   speed-up {b['1']['seconds'] / c['1']['seconds']:.2f}x / {b['2']['seconds'] / c['2']['seconds']:.2f}x"
+              f"   identical tree: {'yes' if r['nlogn_identical'] else 'NO'}")
+    if any("queries" not in r or not r["queries"] for r in records):
+        return
     head = (f"{'scene':14s} {'tris':>8s} {'build1 s':>9s} {'build2 s':>9s} {'nodes':>9s} {'leaves':>9s} {'depth':>7s} "
             f"{'refs/tri':>8s} {'B/tri':>6s} | {'closest prim':>13s} {'occl prim':>11s} {'closest rand':>13s} "
             f"{'occl rand':>11s}   (Mrays/s, 1 thr / 2 thr)")
@@ -209,6 +243,7 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=3, help="runs per measurement, best kept (default %(default)s)")
     parser.add_argument("--camera-size", type=int, default=512, help="primary rays: N x N pixels (default %(default)s)")
     parser.add_argument("--quick", action="store_true", help="small smoke run: 1k and 10k, 128x128 rays")
+    parser.add_argument("--build-only", action="store_true", help="only the builds (both algorithms), no queries")
     args = parser.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",") if s]
     if args.quick:
@@ -221,7 +256,7 @@ def main(argv=None):
     print(f"kdcast {info['kdcast']} on {info['cpu_model']} ({info['cpus']} CPUs), {info['date']}")
     records = [run_scene(name, make, camera, args) for name, make, camera in scenes(sizes, args.quick)]
     info["load_average_at_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
-    targets = check_targets(records)
+    targets = check_targets(records) if not args.build_only else []
     print_table(records, targets, info)
 
     result = {"benchmark": "kdcast core", "machine": info, "threads": list(THREADS), "repeat": args.repeat,
