@@ -150,14 +150,11 @@ KDCAST_STEP_BEGIN(group)
 // Returns the index of the first event of the next position.
 std::size_t group_events(const EventKey* events, std::size_t n_events, std::size_t i, EventGroup& group) {
     const std::uint32_t plane_bits = std::uint32_t(events[i] >> 32);
-    group = EventGroup{key_position(events[i]), 0, 0, 0};
-    for (; i < n_events && std::uint32_t(events[i] >> 32) == plane_bits; ++i) {
-        switch (key_type(events[i])) {
-            case EventType::end: ++group.ends; break;
-            case EventType::planar: ++group.planars; break;
-            case EventType::start: ++group.starts; break;
-        }
-    }
+    // Counted by type as an index, not a branch: starts and ends alternate unpredictably.
+    std::uint32_t count[4] = {0, 0, 0, 0};
+    for (; i < n_events && std::uint32_t(events[i] >> 32) == plane_bits; ++i) ++count[std::size_t(key_type(events[i]))];
+    group = EventGroup{key_position(events[i - 1]), count[std::size_t(EventType::end)],
+                       count[std::size_t(EventType::planar)], count[std::size_t(EventType::start)]};
     return i;
 }
 KDCAST_STEP_END(group)
