@@ -128,3 +128,13 @@ def test_nlogn_queries_equal_brute_force():
 def test_unknown_algorithm_is_refused():
     with pytest.raises(ValueError, match="algorithm must be 'nlog2n' or 'nlogn'"):
         kdcast.KdTree(*HAND_MADE["icosphere"], algorithm="fast")
+
+
+def test_nlogn_reports_progress_and_can_be_cancelled():
+    vertices, triangles = geometry.goal_scene(150_000)
+    seen = []
+    kdcast.KdTree(vertices, triangles, algorithm="nlogn", progress=lambda f: seen.append(f) or True)
+    assert seen and seen[-1] == 1.0
+    assert all(a <= b for a, b in zip(seen, seen[1:])), "progress went backwards"
+    with pytest.raises(kdcast.Cancelled, match="cancelled"):
+        kdcast.KdTree(vertices, triangles, algorithm="nlogn", progress=lambda f: False)

@@ -7,6 +7,13 @@
 // cheapest (axis, position, planar side) and classify the triangles into the two children.
 // Each of those steps is one function in src/sweep_builder.cpp, between KDCAST_STEP markers
 // that kdcast.sweep_steps() reports.
+//
+// SweepConfig::algorithm = nlogn is the paper's O(N log N) variant (section 5): events are
+// gathered and sorted once, at the root; each split hands its children their sorted events by
+// splicing the parent's (references that stay on one side keep their events and their order) and
+// merging in the freshly sorted events of the references it clipped. It runs the same sweep,
+// terminate, split-plane, classify and clip functions on the same event lists, so the tree is
+// identical to the default builder's, node for node.
 #pragma once
 #include <atomic>
 #include <cstdint>

@@ -302,7 +302,8 @@ void bind_core(py::module_& m) {
         .def("__repr__", [](const Hits& h) { return "<kdcast.Hits of " + std::to_string(h.t.size()) + " rays>"; });
 
     py::class_<KdTree, std::shared_ptr<KdTree>>(m, "KdTree",
-        "SAH kd-tree over a triangle mesh, built with the O(N log^2 N) sweep of Wald & Havran 2006.")
+        "SAH kd-tree over a triangle mesh, built with the sweep of Wald & Havran 2006 (O(N log^2 N), or\n"
+        "O(N log N) with algorithm='nlogn': the same tree).")
         .def(py::init(&build_tree), py::arg("vertices"), py::arg("triangles"), py::kw_only(),
              py::arg("traversal_cost") = 15.0, py::arg("intersection_cost") = 20.0, py::arg("empty_bonus") = 0.8,
              py::arg("max_depth") = py::none(), py::arg("clip") = true, py::arg("threads") = py::none(),

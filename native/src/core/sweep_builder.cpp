@@ -4,6 +4,10 @@
 // (inside find_best_split) -> should_terminate -> choose_split_plane -> classify_and_clip, driven
 // by SweepBuilder::build / build_node. Each step sits between KDCAST_STEP_BEGIN/END markers so
 // kdcast.sweep_steps() can point a reader at the exact lines.
+//
+// The O(N log N) builder (SweepConfig::algorithm = nlogn, section 5) replaces gather + sort below
+// the root by splice_events + add_clipped_events (after classify_and_clip); everything else is
+// shared, so both build the same tree.
 #include "kdcast/sweep_builder.hpp"
 
 #include <algorithm>
