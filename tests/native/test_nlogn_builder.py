@@ -51,7 +51,6 @@ kind_counts = st.fixed_dictionaries({kind: st.integers(0, 60) for kind in geomet
 placements = st.sampled_from([(1.0, 0.0), (1e-4, 0.0), (1e4, 0.0), (1.0, 1e6), (1e-3, -3e3), (3e5, 1e3)])
 
 
-@settings(max_examples=80)
 @given(seed=st.integers(0, 2**32 - 1), counts=kind_counts, duplicates=st.integers(0, 30),
        placement=placements, config=configs)
 def test_identical_tree_on_adversarial_soups(seed, counts, duplicates, placement, config):
@@ -62,7 +61,7 @@ def test_identical_tree_on_adversarial_soups(seed, counts, duplicates, placement
     assert_identical(mesh, **config)
 
 
-@settings(max_examples=25)
+@settings(max_examples=max(10, settings().max_examples // 2))  # the profile's count, halved: bigger inputs
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 3000), config=configs)
 def test_identical_tree_on_larger_random_soups(seed, n, config):
     rng = np.random.default_rng(seed)
