@@ -7,6 +7,13 @@
 // cheapest (axis, position, planar side) and classify the triangles into the two children.
 // Each of those steps is one function in src/sweep_builder.cpp, between KDCAST_STEP markers
 // that kdcast.sweep_steps() reports.
+//
+// SweepConfig::algorithm = nlogn is the paper's O(N log N) variant (section 5): events are
+// gathered and sorted once, at the root; each split hands its children their sorted events by
+// splicing the parent's (references that stay on one side keep their events and their order) and
+// merging in the freshly sorted events of the references it clipped. It runs the same sweep,
+// terminate, split-plane, classify and clip functions on the same event lists, so the tree is
+// identical to the default builder's, node for node.
 #pragma once
 #include <atomic>
 #include <cstdint>
@@ -20,6 +27,15 @@
 #include "kdcast/mesh.hpp"
 
 namespace kdcast {
+
+// How the builder gets each node's sorted events; both build the identical tree.
+enum class BuildAlgorithm : std::uint8_t {
+    // O(N log^2 N) (section 4.2): gather and sort every node's events afresh.
+    nlog2n = 0,
+    // O(N log N) (section 5): sort once at the root; a split splices the parent's sorted events
+    // into the children's and sorts only the events of the triangles it clipped.
+    nlogn = 1,
+};
 
 struct SweepConfig {
     // K_T: cost of one traversal step. Higher values make splits look expensive: shallower trees.
@@ -40,6 +56,9 @@ struct SweepConfig {
     bool clip = true;
     // Worker threads for the build (<= 0: all cores). Parallel subtrees give the same tree.
     int threads = 0;
+    // nlogn trades the per-node gather and sort for a splice and merge (more memory: every node
+    // keeps its three sorted event lists until it is split). The tree is the same either way.
+    BuildAlgorithm algorithm = BuildAlgorithm::nlog2n;
 };
 
 // Which child the triangles lying in the split plane go to.

@@ -4,6 +4,10 @@
 // (inside find_best_split) -> should_terminate -> choose_split_plane -> classify_and_clip, driven
 // by SweepBuilder::build / build_node. Each step sits between KDCAST_STEP_BEGIN/END markers so
 // kdcast.sweep_steps() can point a reader at the exact lines.
+//
+// The O(N log N) builder (SweepConfig::algorithm = nlogn, section 5) replaces gather + sort below
+// the root by splice_events + add_clipped_events (after classify_and_clip); everything else is
+// shared, so both build the same tree.
 #include "kdcast/sweep_builder.hpp"
 
 #include <algorithm>
@@ -11,6 +15,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 #include <thread>
 
@@ -87,18 +92,20 @@ inline double surface_area(const BBox3f& b) {
 KDCAST_STEP_BEGIN(gather)
 // Step 1. One planar event where the clipped bounds have no extent along `axis`, else a start
 // and an end event. The bounds were clipped to this node's voxel when the reference was made.
+inline void append_events(const BBox3f& box, int axis, std::uint32_t ref, std::vector<EventKey>& events) {
+    const float lo = box.lower[axis], hi = box.upper[axis];
+    if (lo == hi) {
+        events.push_back(make_key(lo, EventType::planar, ref));
+    } else {
+        events.push_back(make_key(lo, EventType::start, ref));
+        events.push_back(make_key(hi, EventType::end, ref));
+    }
+}
+
 void gather_events(const std::vector<Ref>& refs, int axis, std::vector<EventKey>& events) {
     events.clear();
     events.reserve(2 * refs.size());
-    for (std::uint32_t i = 0; i < refs.size(); ++i) {
-        const float lo = refs[i].box.lower[axis], hi = refs[i].box.upper[axis];
-        if (lo == hi) {
-            events.push_back(make_key(lo, EventType::planar, i));
-        } else {
-            events.push_back(make_key(lo, EventType::start, i));
-            events.push_back(make_key(hi, EventType::end, i));
-        }
-    }
+    for (std::uint32_t i = 0; i < refs.size(); ++i) append_events(refs[i].box, axis, i, events);
 }
 KDCAST_STEP_END(gather)
 
@@ -114,24 +121,30 @@ void sort_events(std::vector<EventKey>& events, std::vector<EventKey>& scratch) 
         std::sort(events.begin(), events.end());
         return;
     }
-    // Bits 30..63 carry position and type: three passes of 11, 11 and 12 bits.
+    // Bits 30..63 carry position and type: three passes of 11, 11 and 12 bits. One read counts
+    // all three digits; a digit that every key shares (the sign and exponent bits, in a small
+    // voxel) needs no pass.
     constexpr int shifts[3] = {30, 41, 52};
-    constexpr int widths[3] = {11, 11, 12};
-    scratch.resize(events.size());
-    std::vector<std::size_t> count(std::size_t(1) << 12);
+    constexpr EventKey masks[3] = {(1u << 11) - 1, (1u << 11) - 1, (1u << 12) - 1};
+    const std::size_t n = events.size();
+    std::vector<std::uint32_t> counts(std::size_t(3) << 12, 0u);
+    std::uint32_t* count[3] = {counts.data(), counts.data() + (1 << 12), counts.data() + (2 << 12)};
+    for (const EventKey e : events)
+        for (int pass = 0; pass < 3; ++pass) ++count[pass][(e >> shifts[pass]) & masks[pass]];
+    scratch.resize(n);
     EventKey* src = events.data();
     EventKey* dst = scratch.data();
     for (int pass = 0; pass < 3; ++pass) {
         const int shift = shifts[pass];
-        const EventKey mask = (EventKey(1) << widths[pass]) - 1;
-        std::fill(count.begin(), count.end(), 0);
-        for (std::size_t i = 0; i < events.size(); ++i) ++count[(src[i] >> shift) & mask];
-        std::size_t sum = 0;
-        for (std::size_t& c : count) { const std::size_t n = c; c = sum; sum += n; }
-        for (std::size_t i = 0; i < events.size(); ++i) dst[count[(src[i] >> shift) & mask]++] = src[i];
+        const EventKey mask = masks[pass];
+        std::uint32_t* c = count[pass];
+        if (c[(src[0] >> shift) & mask] == n) continue;
+        std::uint32_t sum = 0;
+        for (EventKey d = 0; d <= mask; ++d) { const std::uint32_t k = c[d]; c[d] = sum; sum += k; }
+        for (std::size_t i = 0; i < n; ++i) dst[c[(src[i] >> shift) & mask]++] = src[i];
         std::swap(src, dst);
     }
-    if (src != events.data()) std::copy(src, src + events.size(), events.data());
+    if (src != events.data()) std::copy(src, src + n, events.data());
 }
 KDCAST_STEP_END(sort)
 
@@ -139,16 +152,13 @@ KDCAST_STEP_END(sort)
 KDCAST_STEP_BEGIN(group)
 // Step 3. Counts the events at the plane position of events[i]: p- ends, p| planars, p+ starts.
 // Returns the index of the first event of the next position.
-std::size_t group_events(const std::vector<EventKey>& events, std::size_t i, EventGroup& group) {
+std::size_t group_events(const EventKey* events, std::size_t n_events, std::size_t i, EventGroup& group) {
     const std::uint32_t plane_bits = std::uint32_t(events[i] >> 32);
-    group = EventGroup{key_position(events[i]), 0, 0, 0};
-    for (; i < events.size() && std::uint32_t(events[i] >> 32) == plane_bits; ++i) {
-        switch (key_type(events[i])) {
-            case EventType::end: ++group.ends; break;
-            case EventType::planar: ++group.planars; break;
-            case EventType::start: ++group.starts; break;
-        }
-    }
+    // Counted by type as an index, not a branch: starts and ends alternate unpredictably.
+    std::uint32_t count[4] = {0, 0, 0, 0};
+    for (; i < n_events && std::uint32_t(events[i] >> 32) == plane_bits; ++i) ++count[std::size_t(key_type(events[i]))];
+    group = EventGroup{key_position(events[i - 1]), count[std::size_t(EventType::end)],
+                       count[std::size_t(EventType::planar)], count[std::size_t(EventType::start)]};
     return i;
 }
 KDCAST_STEP_END(group)
@@ -158,7 +168,7 @@ KDCAST_STEP_BEGIN(sweep)
 // Step 4. Sweeps one axis keeping N_L, N_P, N_R incrementally and evaluates every candidate plane
 // strictly inside the voxel twice: planar triangles on the left, then on the right. Keeps the
 // cheapest in `best` (ties: the earlier candidate, so the result never depends on timing).
-void sweep_axis(const std::vector<EventKey>& events, std::size_t n_refs, int axis, const BBox3f& voxel,
+void sweep_axis(const EventKey* events, std::size_t n_events, std::size_t n_refs, int axis, const BBox3f& voxel,
                 const CostModel& cost, SplitCandidate& best, SweepTrace* trace) {
     const double sa = surface_area(voxel);
     if (!(sa > 0.0)) return;  // a voxel without area has no plane worth testing
@@ -168,8 +178,8 @@ void sweep_axis(const std::vector<EventKey>& events, std::size_t n_refs, int axi
     const double lo = voxel.lower[axis], hi = voxel.upper[axis];
     std::uint32_t n_left = 0, n_right = std::uint32_t(n_refs);
     EventGroup g;
-    for (std::size_t i = 0; i < events.size();) {
-        i = group_events(events, i, g);
+    for (std::size_t i = 0; i < n_events;) {
+        i = group_events(events, n_events, i, g);
         if (trace) trace->groups[axis].push_back(g);
         const std::uint32_t n_planar = g.planars;
         n_right -= g.planars + g.ends;
@@ -250,28 +260,49 @@ KDCAST_STEP_END(clip)
 
 // ---------------------------------------------------------------------------------------------
 KDCAST_STEP_BEGIN(classify)
+// Where classify_and_clip put each of the parent's references, for the O(N log N) builder: the
+// references that went to one side unchanged keep their (sorted) events, renumbered; the clipped
+// ones get new bounds and so new events.
+struct Destinations {
+    static constexpr std::uint32_t clipped = 0xffffffffu;
+    static constexpr std::uint32_t right_bit = 0x80000000u;
+    std::vector<std::uint32_t> of_ref;           // per parent reference: child index | right_bit, or clipped
+    std::vector<std::uint32_t> clipped_refs[2];  // per child (left, right): indices of its clipped references
+};
+
 // Step 7. Left, right or both: a triangle ending at the plane goes left, one starting at it goes
 // right, one lying in it follows the chosen planar side, and a straddling one is clipped to each
-// child and kept only where some of it remains.
+// child and kept only where some of it remains. Both children keep the parent's order.
 void classify_and_clip(const Mesh& mesh, const std::vector<Ref>& refs, const SplitCandidate& split,
                        const BBox3f& left_voxel, const BBox3f& right_voxel, bool clip, std::vector<Ref>& left,
-                       std::vector<Ref>& right) {
+                       std::vector<Ref>& right, Destinations* dest = nullptr) {
     const int k = split.axis;
     const float p = split.position;
     left.reserve(split.n_left + split.n_planar);
     right.reserve(split.n_right + split.n_planar);
-    for (const Ref& r : refs) {
+    if (dest) {
+        dest->of_ref.resize(refs.size());
+        dest->clipped_refs[0].clear();
+        dest->clipped_refs[1].clear();
+    }
+    for (std::uint32_t i = 0; i < refs.size(); ++i) {
+        const Ref& r = refs[i];
         const float lo = r.box.lower[k], hi = r.box.upper[k];
-        if (lo == p && hi == p) {
-            (split.side == PlanarSide::left ? left : right).push_back(r);
-        } else if (hi <= p) {
-            left.push_back(r);
-        } else if (lo >= p) {
-            right.push_back(r);
+        const bool planar = lo == p && hi == p;
+        if (planar || hi <= p || lo >= p) {
+            const bool to_right = planar ? split.side == PlanarSide::right : lo >= p;
+            std::vector<Ref>& side = to_right ? right : left;
+            if (dest) dest->of_ref[i] = std::uint32_t(side.size()) | (to_right ? Destinations::right_bit : 0u);
+            side.push_back(r);
         } else {
             const TriangleVertices& tri = mesh.corners(r.triangle);
             const BBox3f lb = clip_reference(tri, r.box, left_voxel, clip);
             const BBox3f rb = clip_reference(tri, r.box, right_voxel, clip);
+            if (dest) {
+                dest->of_ref[i] = Destinations::clipped;
+                if (!lb.empty()) dest->clipped_refs[0].push_back(std::uint32_t(left.size()));
+                if (!rb.empty()) dest->clipped_refs[1].push_back(std::uint32_t(right.size()));
+            }
             if (!lb.empty()) left.push_back({r.triangle, lb});
             if (!rb.empty()) right.push_back({r.triangle, rb});
         }
@@ -280,6 +311,61 @@ void classify_and_clip(const Mesh& mesh, const std::vector<Ref>& refs, const Spl
 KDCAST_STEP_END(classify)
 
 // ---------------------------------------------------------------------------------------------
+// The O(N log N) builder's replacement for gather + sort in the children (section 5): the events
+// of references that went to one side unchanged are copied in order (renumbered: the children
+// keep the parent's reference order, so the keys stay sorted), the few clipped references' events
+// are gathered and sorted on their own, and the two sorted lists are merged. Every list ends up
+// exactly as gather + sort would have made it for the child.
+
+// A node's sorted events of all three axes in one block (one allocation per node): axis a's
+// count[a] events start at a * stride, stride = 2 * references, room for the most there can be.
+struct EventBlock {
+    std::unique_ptr<EventKey[]> keys;
+    std::size_t stride = 0, count[3] = {0, 0, 0};
+
+    void allocate(std::size_t n_refs) {
+        stride = 2 * n_refs;
+        keys.reset(new EventKey[3 * stride]);  // uninitialised: every key is written before it is read
+        count[0] = count[1] = count[2] = 0;
+    }
+    EventKey* axis(int a) { return keys.get() + std::size_t(a) * stride; }
+    const EventKey* axis(int a) const { return keys.get() + std::size_t(a) * stride; }
+};
+
+// Merges the sorted `extra` into the sorted events[0, count) from the back, in place.
+void merge_sorted(EventKey* events, std::size_t& count, const std::vector<EventKey>& extra) {
+    std::size_t i = count, j = extra.size();
+    count += extra.size();
+    for (std::size_t k = count; j > 0;) {
+        if (i > 0 && events[i - 1] > extra[j - 1]) events[--k] = events[--i];
+        else events[--k] = extra[--j];
+    }
+}
+
+void splice_events(const EventKey* parent, std::size_t n, const Destinations& dest, EventKey* left,
+                   std::size_t& n_left, EventKey* right, std::size_t& n_right) {
+    const std::uint32_t* of_ref = dest.of_ref.data();
+    std::size_t l = 0, r = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const EventKey e = parent[i];
+        const std::uint32_t d = of_ref[key_ref(e)];
+        if (d == Destinations::clipped) continue;
+        const EventKey renumbered = (e & ~EventKey(ref_index_mask)) | (d & ref_index_mask);
+        if (d & Destinations::right_bit) right[r++] = renumbered;
+        else left[l++] = renumbered;
+    }
+    n_left = l;
+    n_right = r;
+}
+
+void add_clipped_events(const std::vector<Ref>& refs, const std::vector<std::uint32_t>& clipped, int axis,
+                        EventBlock& block, std::vector<EventKey>& extra, std::vector<EventKey>& scratch) {
+    if (clipped.empty()) return;
+    extra.clear();
+    for (const std::uint32_t i : clipped) append_events(refs[i].box, axis, i, extra);
+    sort_events(extra, scratch);  // `clipped` is in reference order, as the radix sort needs
+    merge_sorted(block.axis(axis), block.count[axis], extra);
+}
 
 // Nodes and leaf references of one (sub)tree, indices relative to its own arrays.
 struct TreeOutput {
@@ -300,6 +386,18 @@ struct TreeOutput {
 struct Scratch {
     std::vector<EventKey> events[3];
     std::vector<EventKey> sort_buffer[3];
+    Destinations destinations;
+};
+
+// What one node owns while it waits to be built.
+struct NodeRefs {
+    std::vector<Ref> refs;
+    EventBlock events;  // O(N log N) builder only: each axis' events of `refs`, sorted
+
+    void release() {
+        std::vector<Ref>().swap(refs);
+        events = EventBlock();
+    }
 };
 
 // Recursion state shared by every node of one build.
@@ -308,14 +406,28 @@ public:
     BuildJob(const Mesh& mesh, const SweepConfig& config, int max_depth, BuildMonitor* monitor = nullptr)
         : mesh_(mesh), config_(config), max_depth_(max_depth), monitor_(monitor),
           cost_{config.traversal_cost, config.intersection_cost, config.empty_bonus},
+          presorted_(config.algorithm == BuildAlgorithm::nlogn),
           spare_threads_(resolve_threads(config.threads) - 1) {}
+
+    // The root's events for the O(N log N) builder: the only full gather and sort of the build.
+    void sort_root_events(NodeRefs& root, Scratch& scratch) {
+        root.events.allocate(root.refs.size());
+        for_each_axis(root.refs.size(), [&](int axis) {
+            std::vector<EventKey>& events = scratch.events[axis];
+            gather_events(root.refs, axis, events);
+            sort_events(events, scratch.sort_buffer[axis]);
+            std::copy(events.begin(), events.end(), root.events.axis(axis));
+            root.events.count[axis] = events.size();
+        });
+    }
 
     // `share`: this node's part of the whole build, for progress (see BuildMonitor).
     // `growth`: references per original triangle along the path to this node (1 at the root).
-    void build_node(std::vector<Ref>& refs, const BBox3f& voxel, int depth, double share, double growth,
+    void build_node(NodeRefs& node, const BBox3f& voxel, int depth, double share, double growth,
                     TreeOutput& out, Scratch& scratch) {
         if (monitor_ && monitor_->cancelled()) throw BuildCancelled();
-        const SplitCandidate best = find_best_split(refs, voxel, scratch);
+        const std::vector<Ref>& refs = node.refs;
+        const SplitCandidate best = find_best_split(node, voxel, scratch);
         // Clipping can only drop references, so the counts before it bound the children's.
         const double child_growth = growth * split_growth(best, refs.size());
         if (should_terminate(best, cost_.leaf_cost(refs.size()), depth, max_depth_, child_growth,
@@ -327,11 +439,11 @@ public:
         BBox3f left_voxel = voxel, right_voxel = voxel;
         left_voxel.upper[best.axis] = best.position;
         right_voxel.lower[best.axis] = best.position;
-        std::vector<Ref> left, right;
-        classify_and_clip(mesh_, refs, best, left_voxel, right_voxel, config_.clip, left, right);
-        std::vector<Ref>().swap(refs);  // the parent's list is no longer needed: free it now
-        const double children = double(std::max<std::size_t>(left.size() + right.size(), 1));
-        const double left_share = share * double(left.size()) / children;
+        NodeRefs left, right;
+        split_node(node, best, left_voxel, right_voxel, left, right, scratch);
+        node.release();  // the parent's lists are no longer needed: free them now
+        const double children = double(std::max<std::size_t>(left.refs.size() + right.refs.size(), 1));
+        const double left_share = share * double(left.refs.size()) / children;
         const double right_share = share - left_share;
 
         const std::size_t self = out.nodes.size();
@@ -339,7 +451,7 @@ public:
         out.nodes.push_back(KdNode());
         // Big subtrees go to another thread while one is free; the result is spliced in after
         // the below child, so the node order (and the tree) is the same as a sequential build.
-        if (right.size() >= parallel_grain && take_thread()) {
+        if (right.refs.size() >= parallel_grain && take_thread()) {
             TreeOutput above;
             std::exception_ptr error;
             std::thread worker([&] {
@@ -368,37 +480,76 @@ public:
         }
     }
 
-    // Gather, sort and sweep each axis; big nodes sweep their three axes on spare threads.
-    SplitCandidate find_best_split(const std::vector<Ref>& refs, const BBox3f& voxel, Scratch& scratch,
+    // Gather, sort and sweep each axis (the O(N log N) builder has its events sorted already);
+    // big nodes sweep their three axes on spare threads.
+    SplitCandidate find_best_split(const NodeRefs& node, const BBox3f& voxel, Scratch& scratch,
                                    SweepTrace* trace = nullptr) {
+        const std::vector<Ref>& refs = node.refs;
         SplitCandidate per_axis[3];
         auto run_axis = [&](int axis) {
-            std::vector<EventKey>& events = scratch.events[axis];
-            gather_events(refs, axis, events);
-            sort_events(events, scratch.sort_buffer[axis]);
-            sweep_axis(events, refs.size(), axis, voxel, cost_, per_axis[axis], trace);
+            const EventKey* events = node.events.axis(axis);
+            std::size_t n_events = node.events.count[axis];
+            if (!presorted_) {
+                gather_events(refs, axis, scratch.events[axis]);
+                sort_events(scratch.events[axis], scratch.sort_buffer[axis]);
+                events = scratch.events[axis].data();
+                n_events = scratch.events[axis].size();
+            }
+            sweep_axis(events, n_events, refs.size(), axis, voxel, cost_, per_axis[axis], trace);
             if (trace) {
-                for (EventKey k : events)
-                    trace->events[axis].push_back({key_position(k), refs[key_ref(k)].triangle, key_type(k)});
+                for (std::size_t i = 0; i < n_events; ++i)
+                    trace->events[axis].push_back(
+                        {key_position(events[i]), refs[key_ref(events[i])].triangle, key_type(events[i])});
             }
         };
-        int helpers = 0;
-        if (!trace && refs.size() >= parallel_grain) helpers = take_threads(2);
-        if (helpers > 0) {
-            parallel_for(3, 1, helpers + 1, [&](std::size_t b, std::size_t e) {
-                for (std::size_t a = b; a < e; ++a) run_axis(int(a));
-            });
-            give_threads(helpers);
-        } else {
+        if (trace) {
             for (int axis = 0; axis < 3; ++axis) run_axis(axis);
+        } else {
+            for_each_axis(refs.size(), run_axis);
         }
         return choose_split_plane(per_axis);
+    }
+
+    // Classify and clip into the children; the O(N log N) builder also hands each child its sorted
+    // events: the parent's spliced, merged with the clipped references' new ones.
+    void split_node(const NodeRefs& node, const SplitCandidate& split, const BBox3f& left_voxel,
+                    const BBox3f& right_voxel, NodeRefs& left, NodeRefs& right, Scratch& scratch) {
+        if (!presorted_) {
+            classify_and_clip(mesh_, node.refs, split, left_voxel, right_voxel, config_.clip, left.refs, right.refs);
+            return;
+        }
+        Destinations& dest = scratch.destinations;
+        classify_and_clip(mesh_, node.refs, split, left_voxel, right_voxel, config_.clip, left.refs, right.refs, &dest);
+        left.events.allocate(left.refs.size());
+        right.events.allocate(right.refs.size());
+        for_each_axis(node.refs.size(), [&](int axis) {
+            splice_events(node.events.axis(axis), node.events.count[axis], dest, left.events.axis(axis),
+                          left.events.count[axis], right.events.axis(axis), right.events.count[axis]);
+            add_clipped_events(left.refs, dest.clipped_refs[0], axis, left.events, scratch.events[axis],
+                               scratch.sort_buffer[axis]);
+            add_clipped_events(right.refs, dest.clipped_refs[1], axis, right.events, scratch.events[axis],
+                               scratch.sort_buffer[axis]);
+        });
     }
 
     const CostModel& cost() const { return cost_; }
 
 private:
     static constexpr std::size_t parallel_grain = 4096;
+
+    // Runs fn(axis) for the three axes, on spare threads when the node is big enough.
+    template <class Fn>
+    void for_each_axis(std::size_t n_refs, Fn&& fn) {
+        const int helpers = n_refs >= parallel_grain ? take_threads(2) : 0;
+        if (helpers > 0) {
+            parallel_for(3, 1, helpers + 1, [&](std::size_t b, std::size_t e) {
+                for (std::size_t a = b; a < e; ++a) fn(int(a));
+            });
+            give_threads(helpers);
+        } else {
+            for (int axis = 0; axis < 3; ++axis) fn(axis);
+        }
+    }
 
     void make_leaf(const std::vector<Ref>& refs, TreeOutput& out) {
         if (out.nodes.size() >= KdNode::max_index) throw std::length_error("kd-tree: more than 2^30 nodes");
@@ -424,6 +575,7 @@ private:
     const int max_depth_;
     BuildMonitor* monitor_;
     const CostModel cost_;
+    const bool presorted_;  // the O(N log N) builder: nodes arrive with their events sorted
     std::atomic<int> spare_threads_;
 };
 
@@ -492,12 +644,14 @@ KdTree SweepBuilder::build(Mesh mesh, BuildMonitor* monitor) const {
     int max_depth = config_.max_depth < 0 ? default_max_depth(mesh.size()) : config_.max_depth;
     max_depth = std::min(max_depth, KdTree::max_supported_depth);
 
-    std::vector<Ref> refs = root_references(mesh);
-    const BBox3f bounds = refs.empty() ? BBox3f(Vec3f(0, 0, 0), Vec3f(0, 0, 0)) : root_voxel(refs);
+    NodeRefs root;
+    root.refs = root_references(mesh);
+    const BBox3f bounds = root.refs.empty() ? BBox3f(Vec3f(0, 0, 0), Vec3f(0, 0, 0)) : root_voxel(root.refs);
     BuildJob job(mesh, config_, max_depth, monitor);
     TreeOutput out;
     Scratch scratch;
-    job.build_node(refs, bounds, 0, 1.0, 1.0, out, scratch);
+    if (config_.algorithm == BuildAlgorithm::nlogn) job.sort_root_events(root, scratch);
+    job.build_node(root, bounds, 0, 1.0, 1.0, out, scratch);
     out.nodes.shrink_to_fit();
     out.refs.shrink_to_fit();
 
@@ -511,7 +665,8 @@ KdTree SweepBuilder::build(Mesh mesh, BuildMonitor* monitor) const {
 SweepTrace SweepBuilder::trace(const Mesh& mesh, const BBox3f& voxel) const {
     check_config(config_);
     SweepTrace trace;
-    std::vector<Ref> refs;
+    NodeRefs node;
+    std::vector<Ref>& refs = node.refs;
     for (std::uint32_t i = 0; i < mesh.size(); ++i) {
         if (mesh.degenerate(i)) continue;
         const BBox3f b = clip_reference(mesh.corners(i), mesh.triangle_bounds(i), voxel, config_.clip);
@@ -519,7 +674,8 @@ SweepTrace SweepBuilder::trace(const Mesh& mesh, const BBox3f& voxel) const {
     }
     BuildJob job(mesh, config_, KdTree::max_supported_depth);
     Scratch scratch;
-    trace.best = job.find_best_split(refs, voxel, scratch, &trace);
+    if (config_.algorithm == BuildAlgorithm::nlogn) job.sort_root_events(node, scratch);
+    trace.best = job.find_best_split(node, voxel, scratch, &trace);
     trace.leaf_cost = job.cost().leaf_cost(refs.size());
     trace.split = !should_terminate(trace.best, trace.leaf_cost, 0, KdTree::max_supported_depth,
                                     split_growth(trace.best, refs.size()), config_.max_duplication);
