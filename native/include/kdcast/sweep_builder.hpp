@@ -38,6 +38,10 @@ struct SweepConfig {
     // Perfect splits: clip each triangle to the voxel before taking its bounds. Off: plain
     // triangle bounds (faster build, more references, more tests per ray).
     bool clip = true;
+    // Leaf size limit: a node with at most this many triangles becomes a leaf without a sweep
+    // (a faster build and shallower tree, at the price of more tests per ray). 0 lets the SAH
+    // decide everywhere: the trees are then exactly those built without this setting.
+    std::uint32_t leaf_size = 0;
     // Worker threads for the build (<= 0: all cores). Parallel subtrees give the same tree.
     int threads = 0;
 };

@@ -102,8 +102,12 @@ py::array_t<bool> occluded_batch(const Accel& accel, const py::handle& origins, 
 
 SweepConfig make_config(double traversal_cost, double intersection_cost, double empty_bonus,
                         const std::optional<int>& max_depth, bool clip, const py::handle& threads,
-                        double max_duplication = SweepConfig().max_duplication) {
+                        double max_duplication = SweepConfig().max_duplication, long long leaf_size = 0) {
     SweepConfig c;
+    if (leaf_size < 0 || leaf_size > (1ll << 30))
+        throw py::value_error("leaf_size must be in [0, 2^30] (0: the SAH decides every leaf), got " +
+                              std::to_string(leaf_size));
+    c.leaf_size = std::uint32_t(leaf_size);
     c.max_duplication = float(max_duplication);
     c.traversal_cost = float(traversal_cost);
     c.intersection_cost = float(intersection_cost);
@@ -130,9 +134,9 @@ SweepConfig make_config(double traversal_cost, double intersection_cost, double 
 std::shared_ptr<KdTree> build_tree(const py::handle& vertices, const py::handle& triangles, double traversal_cost,
                                    double intersection_cost, double empty_bonus, std::optional<int> max_depth,
                                    bool clip, const py::handle& threads, const py::handle& progress,
-                                   double max_duplication) {
-    const SweepBuilder builder(
-        make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads, max_duplication));
+                                   double max_duplication, long long leaf_size) {
+    const SweepBuilder builder(make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads,
+                                           max_duplication, leaf_size));
     if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
         throw py::type_error("progress must be a callable taking the finished fraction, or None");
     Mesh mesh = mesh_from_arrays(vertices, triangles);
@@ -299,7 +303,9 @@ void bind_core(py::module_& m) {
              py::arg("traversal_cost") = 15.0, py::arg("intersection_cost") = 20.0, py::arg("empty_bonus") = 0.8,
              py::arg("max_depth") = py::none(), py::arg("clip") = true, py::arg("threads") = py::none(),
              py::arg("progress") = py::none(), py::arg("max_duplication") = SweepConfig().max_duplication,
+             py::arg("leaf_size") = 0,
              "Builds the tree. max_duplication bounds the references at that many per triangle.\n"
+             "leaf_size: nodes with at most this many triangles become leaves without a sweep (0: SAH only).\n"
              "progress(fraction) -> bool is called from this thread about every 40 ms;\n"
              "returning False stops the build and raises kdcast.Cancelled.")
         .def_property_readonly("stats", [](const KdTree& t) { return stats_dict(t.stats()); })

@@ -204,6 +204,10 @@ KDCAST_STEP_BEGIN(terminate)
 // path would outgrow their triangles more than max_duplication times (`growth`: references per
 // original triangle after this split, a product along the path), so degenerate input always ends
 // with bounded depth and memory.
+// Before any of that, a node of at most `leaf_size` references is a leaf without a sweep (0: off);
+// build_node then hands should_terminate no candidate.
+bool small_enough_for_leaf(std::size_t refs, std::uint32_t leaf_size) { return leaf_size > 0 && refs <= leaf_size; }
+
 bool should_terminate(const SplitCandidate& best, double leaf_cost, int depth, int max_depth, double growth,
                       double max_duplication) {
     return depth >= max_depth || !best.valid() || !(best.cost < leaf_cost) || growth > max_duplication;
@@ -315,7 +319,10 @@ public:
     void build_node(std::vector<Ref>& refs, const BBox3f& voxel, int depth, double share, double growth,
                     TreeOutput& out, Scratch& scratch) {
         if (monitor_ && monitor_->cancelled()) throw BuildCancelled();
-        const SplitCandidate best = find_best_split(refs, voxel, scratch);
+        // A small node skips the sweep; its invalid candidate then makes it a leaf below.
+        const SplitCandidate best = small_enough_for_leaf(refs.size(), config_.leaf_size)
+                                        ? SplitCandidate()
+                                        : find_best_split(refs, voxel, scratch);
         // Clipping can only drop references, so the counts before it bound the children's.
         const double child_growth = growth * split_growth(best, refs.size());
         if (should_terminate(best, cost_.leaf_cost(refs.size()), depth, max_depth_, child_growth,
