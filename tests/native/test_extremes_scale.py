@@ -204,7 +204,7 @@ def shadow_truth(scale, offset, mesh, n_floor, view_inverse, projection_inverse)
     return truth.reshape(HEIGHT, WIDTH)
 
 
-def render_pair(scale, offset):
+def render_pair(scale, offset, shadow_offset="scaled"):
     mesh, n_floor = floor_and_sphere(scale, offset)
     shift = offset_vector(offset)
     view_inverse = look_at(EYE * scale + shift, SPHERE_CENTRE * scale * 0.5 + shift)
@@ -212,7 +212,8 @@ def render_pair(scale, offset):
     light = LIGHT * scale + shift
     scene, tree = kdcast.Scene(*mesh), kdcast.KdTree(*mesh)
     lit, _ = kdcast.render(scene, tree, view_inverse, projection_inverse, WIDTH, HEIGHT, light)
-    shadowed, _ = kdcast.render(scene, tree, view_inverse, projection_inverse, WIDTH, HEIGHT, light, shadows=True)
+    shadowed, _ = kdcast.render(scene, tree, view_inverse, projection_inverse, WIDTH, HEIGHT, light, shadows=True,
+                                shadow_offset=shadow_offset)
     in_shadow = (np.abs(lit - shadowed) > 1e-6).any(axis=-1)
     truth = shadow_truth(scale, offset, mesh, n_floor, view_inverse, projection_inverse)
     return truth, in_shadow
@@ -239,6 +240,48 @@ def test_shadows_do_not_leak(scale, offset):
     assert leaks.sum() == 0, f"{leaks.sum()} of {shadow.sum()} surely shadowed floor pixels reported lit"
 
 
+# The course's fixed offset (shadow_offset="fixed": hit point + 1e-3 along L) is what the scaled
+# one replaced: far from the origin 1e-3 is below the coordinates' float32 spacing, so the shadow
+# ray restarts inside the surface (acne); at scale 1e-4 it jumps over the blocker (leaks).
+FAR = [(1e2, 1e6), (1e4, 1e6)]
+
+
+@pytest.mark.parametrize("scale, offset", FAR, ids=[config_id(c) for c in FAR])
+def test_fixed_offset_shows_acne_far_from_the_origin(scale, offset):
+    truth, in_shadow = render_pair(scale, offset, shadow_offset="fixed")
+    lit = truth == "lit"
+    assert (lit & in_shadow).sum() > 0.5 * lit.sum()
+    truth, in_shadow = render_pair(scale, offset)
+    assert (lit & in_shadow).sum() == 0
+
+
+def test_fixed_offset_leaks_at_tiny_scale():
+    truth, in_shadow = render_pair(1e-4, 0.0, shadow_offset="fixed")
+    shadow = truth == "shadow"
+    assert (shadow & ~in_shadow).sum() == shadow.sum() > 50
+
+
+UNIT = [(1.0, 0.0), (1e-2, 10.0)]
+
+
+@pytest.mark.parametrize("scale, offset", UNIT, ids=[config_id(c) for c in UNIT])
+def test_fixed_offset_is_clean_at_unit_scale(scale, offset):
+    truth, in_shadow = render_pair(scale, offset, shadow_offset="fixed")
+    assert (truth == "lit").sum() > 0 and ((truth == "lit") & in_shadow).sum() == 0
+    assert ((truth == "shadow") & ~in_shadow).sum() == 0
+
+
+def test_bad_shadow_offset_is_refused():
+    mesh, _ = floor_and_sphere(1.0, 0.0)
+    scene, tree = kdcast.Scene(*mesh), kdcast.KdTree(*mesh)
+    view_inverse = look_at(EYE, SPHERE_CENTRE * 0.5)
+    projection_inverse = np.linalg.inv(perspective(0.9, WIDTH / HEIGHT, 0.05, 100.0))
+    with pytest.raises(ValueError, match="shadow_offset must be 'scaled'.*'fixed'"):
+        kdcast.render(scene, tree, view_inverse, projection_inverse, 8, 8, LIGHT, shadow_offset="exact")
+    with pytest.raises(TypeError, match="shadow_offset"):
+        kdcast.render(scene, tree, view_inverse, projection_inverse, 8, 8, LIGHT, shadow_offset=1)
+
+
 def main():
     print(f"{'scale':>8} {'offset':>8} {'rays':>6} {'hits':>6} {'hit/miss':>9} {'triangle':>9} {'w/ ties':>9} "
           f"{'t err (cond. ulps)':>19} {'rel t err':>10} {'rel t err (all)':>15}")
@@ -248,12 +291,13 @@ def main():
               f"{f['triangle_agreement']:9.5f} {f['agreement']:9.5f} {f['t_error_ulps']:19.3g} "
               f"{f['t_relative_error']:10.3g} {f['t_relative_error_all']:15.3g}")
     print()
-    print(f"{'scale':>8} {'offset':>8} {'sure lit':>9} {'acne':>5} {'sure shadow':>12} {'leaks':>6}")
-    for scale, offset in SHADOW_CONFIGS:
-        truth, in_shadow = render_pair(scale, offset)
-        lit, shadow = truth == "lit", truth == "shadow"
-        print(f"{scale:8g} {offset:8g} {lit.sum():9d} {(lit & in_shadow).sum():5d} {shadow.sum():12d} "
-              f"{(shadow & ~in_shadow).sum():6d}")
+    print(f"{'offset':>7} {'scale':>8} {'offset':>8} {'sure lit':>9} {'acne':>5} {'sure shadow':>12} {'leaks':>6}")
+    for shadow_offset in ("scaled", "fixed"):
+        for scale, offset in SHADOW_CONFIGS:
+            truth, in_shadow = render_pair(scale, offset, shadow_offset)
+            lit, shadow = truth == "lit", truth == "shadow"
+            print(f"{shadow_offset:>7} {scale:8g} {offset:8g} {lit.sum():9d} {(lit & in_shadow).sum():5d} "
+                  f"{shadow.sum():12d} {(shadow & ~in_shadow).sum():6d}")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,11 @@ enum class ShadingModel : std::uint8_t { simple, brdf };
 // double rays): the speed / accuracy knob of the renderer.
 enum class TriangleTest : std::uint8_t { watertight, fast, float64 };
 
+// Where shadow rays start (see shadow_offset_along_light below): scaled (default) moves off the
+// surface by a few ulps of the hit's coordinates and along L by 1e-3 (less in small scenes);
+// fixed is the course's plain p + 1e-3 L, kept to measure what the scaled offset buys.
+enum class ShadowOffset : std::uint8_t { scaled, fixed };
+
 // Pixels x0 <= x < x1, y0 <= y < y1, with y counted from the bottom row.
 struct PixelRegion {
     int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
@@ -32,6 +37,7 @@ struct RenderSettings {
     // Interpolate the scene's vertex normals; needs Scene::has_vertex_normals().
     bool smooth_normals = false;
     TriangleTest triangle_test = TriangleTest::watertight;
+    ShadowOffset shadow_offset = ShadowOffset::scaled;
     Vec3d light_position{0.0, 0.0, 0.0};
     Lighting lighting;
     // All zeros (the default) means the whole image.

@@ -171,7 +171,7 @@ py::tuple render(const py::handle& scene_obj, const py::handle& accel, const py:
                  const py::handle& projection_inverse, const py::handle& width_obj, const py::handle& height_obj,
                  const py::handle& light_position, const py::handle& shading, bool shadows, bool smooth_normals,
                  const py::handle& region, const py::handle& threads, const py::handle& progress,
-                 const py::handle& intersector) {
+                 const py::handle& intersector, const py::handle& shadow_offset) {
     if (!py::isinstance<Scene>(scene_obj))
         throw py::type_error("scene must be a kdcast.Scene, got " + type_name(scene_obj));
     const auto scene = scene_obj.cast<std::shared_ptr<Scene>>();
@@ -200,6 +200,13 @@ py::tuple render(const py::handle& scene_obj, const py::handle& accel, const py:
     else if (test == "fast") settings.triangle_test = TriangleTest::fast;
     else if (test == "float64") settings.triangle_test = TriangleTest::float64;
     else throw py::value_error("intersector must be 'watertight', 'fast' or 'float64', got '" + test + "'");
+    if (!py::isinstance<py::str>(shadow_offset))
+        throw py::type_error("shadow_offset must be 'scaled' or 'fixed', got " + type_name(shadow_offset));
+    const std::string offset = shadow_offset.cast<std::string>();
+    if (offset == "scaled") settings.shadow_offset = ShadowOffset::scaled;
+    else if (offset == "fixed") settings.shadow_offset = ShadowOffset::fixed;
+    else throw py::value_error("shadow_offset must be 'scaled' (off the surface by the hit's magnitude, then 1e-3 "
+                               "along L) or 'fixed' (1e-3 along L only), got '" + offset + "'");
     settings.shadows = shadows;
     settings.smooth_normals = smooth_normals;
     if (smooth_normals && !scene->has_vertex_normals())
@@ -290,6 +297,7 @@ void bind_render(py::module_& m) {
           py::arg("width"), py::arg("height"), py::arg("light_position"), py::kw_only(), py::arg("shading") = "simple",
           py::arg("shadows") = false, py::arg("smooth_normals") = false, py::arg("region") = py::none(),
           py::arg("threads") = py::none(), py::arg("progress") = py::none(), py::arg("intersector") = "watertight",
+          py::arg("shadow_offset") = "scaled",
           "Ray-cast an image: returns (image, seconds), image float32 (height, width, 3) with row 0 at the bottom.\n\n"
           "accel: a KdTree or BruteForce built from the scene's vertices and triangles. view_inverse and\n"
           "projection_inverse: 4x4 (Blender: view_matrix.inverted(), window_matrix.inverted()).\n"
@@ -299,7 +307,9 @@ void bind_render(py::module_& m) {
           "and every miss are 0.25 grey. progress(fraction) is called from this thread about every 40 ms and\n"
           "once with 1.0 at the end (that answer is ignored); returning False cancels and raises kdcast.Cancelled.\n"
           "intersector: the ray-triangle test of every ray, as in KdTree.intersect: 'watertight' (default),\n"
-          "'fast' (Moller-Trumbore) or 'float64' (watertight in double precision).");
+          "'fast' (Moller-Trumbore) or 'float64' (watertight in double precision).\n"
+          "shadow_offset: where shadow rays start: 'scaled' (default: off the surface by ~1e-6 of the hit's\n"
+          "coordinates, then 1e-3 along L) or 'fixed' (the course's hit point + 1e-3 along L).");
 }
 
 }  // namespace kdcast::bindings

@@ -66,9 +66,12 @@ public:
 
 private:
     // An occlusion ray from p towards the light, starting just off the surface (see render.hpp):
-    // moving along L alone would not clear the surface under grazing light.
+    // moving along L alone would not clear the surface under grazing light. ShadowOffset::fixed
+    // does just that, the course's p + 1e-3 L, so the benchmark can count what it costs.
     bool in_shadow(std::size_t tri, const Vec3d& p, const Vec3d& l, double light_distance) const {
         if (!(light_distance > 0.0)) return false;
+        if (settings_.shadow_offset == ShadowOffset::fixed)
+            return occluded_towards_light(p + l * shadow_offset_along_light, shadow_offset_along_light);
         const TriangleVertices& c = scene_.mesh().corners(tri);
         const double magnitude = std::max({max_component(abs(p)), double(max_component(abs(c.p0))),
                                            double(max_component(abs(c.p1))), double(max_component(abs(c.p2)))});
@@ -77,8 +80,11 @@ private:
             std::max(shadow_offset_along_light * std::min(1.0, scene_.extent()), off_surface);
         const Vec3d ng(scene_.geometric_normal(tri));
         const double side = dot(ng, l) >= 0.0 ? 1.0 : -1.0;
-        const Vec3d origin = p + l * along_light + ng * (side * off_surface);
-        const double eps = along_light;
+        return occluded_towards_light(p + l * along_light + ng * (side * off_surface), along_light);
+    }
+
+    // Whether anything lies between `origin` and the light, stopping `eps` short of the light.
+    bool occluded_towards_light(const Vec3d& origin, double eps) const {
         RayT<Real> ray;
         ray.origin = Vec3<Real>(origin);
         const Vec3d to_light = settings_.light_position - Vec3d(ray.origin);
