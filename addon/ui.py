@@ -35,6 +35,7 @@ class KDCAST_PT_main(_KdtreePanel, bpy.types.Panel):
             box = layout.box()
             _wrapped(box, problem, icon="ERROR")
             return
+        layout.prop(settings, "preset")
         layout.operator("kdcast.build_tree", icon="OUTLINER_DATA_LATTICE")
         stats = session.state().stats
         if stats:
@@ -65,7 +66,8 @@ class KDCAST_PT_build_settings(_NeedsNative, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         settings = context.scene.kdcast
-        for name in ("traversal_cost", "intersection_cost", "empty_bonus", "max_depth", "clip"):
+        for name in ("traversal_cost", "intersection_cost", "empty_bonus", "max_depth", "clip",
+                     "leaf_size"):
             layout.prop(settings, name)
 
 
@@ -85,8 +87,11 @@ class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):
         sub = col.column(align=True)
         sub.prop(settings, "resolution_x", text="Resolution X")
         sub.prop(settings, "resolution_y", text="Y")
+        col.prop(settings, "resolution_scale")
         col.prop(settings, "region_size")
         col.prop(settings, "accelerator")
+        col.prop(settings, "intersector")
+        col.prop(settings, "shadow_offset")
         if state.render_progress is not None:
             if hasattr(layout, "progress"):  # Blender 4.0+
                 layout.progress(factor=state.render_progress, text="Rendering… (Esc cancels)")

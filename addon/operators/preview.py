@@ -39,20 +39,28 @@ class RenderJob:
     smooth_normals: bool
     region: "tuple | None"
     threads: "int | None"
+    intersector: str = "WATERTIGHT"
+    shadow_offset: str = "SCALED"
+    # The frame is rendered at (render_width, render_height) and upscaled to (width, height).
+    render_width: int = 0
+    render_height: int = 0
 
     @property
     def pixels(self):
+        """Rays cast: the rendered (before upscaling) frame or region."""
         if self.region is None:
-            return self.width * self.height
+            return self.render_width * self.render_height
         x0, y0, x1, y1 = self.region
         return (x1 - x0) * (y1 - y0)
 
     def render(self, progress=None):
-        return self.kdcast.render(
+        image, seconds = self.kdcast.render(
             self.scene, self.accelerator, self.view.view_inverse, self.view.projection_inverse,
-            self.width, self.height, self.light, smooth_normals=self.smooth_normals,
+            self.render_width, self.render_height, self.light, smooth_normals=self.smooth_normals,
             region=self.region, threads=self.threads, progress=progress,
+            intersector=self.intersector.lower(), shadow_offset=self.shadow_offset.lower(),
             **SHADING_ARGUMENTS[self.shading])
+        return self.kdcast.upscale(image, self.width, self.height), seconds
 
 
 def _viewport(context):
@@ -88,8 +96,10 @@ def prepare_job(context, allow_viewport):
     kdcast = native.require("render")
     settings = settings_of(context)
     width, height = settings.resolution_x, settings.resolution_y
+    scale = settings.resolution_scale
+    render_width, render_height = kdcast.scaled_size(width, height, scale)
     try:
-        view = choose_view(context, settings, width, height, allow_viewport)
+        view = choose_view(context, settings, render_width, render_height, allow_viewport)
     except camera.ViewError as exc:
         raise OperatorError(str(exc)) from exc
     state = scene_state(context, smooth_normals=settings.smooth_normals)
@@ -100,8 +110,11 @@ def prepare_job(context, allow_viewport):
         accelerator_name=settings.accelerator, view=view, width=width, height=height,
         light=camera.light_position(arrays.lights, view), shading=settings.shading,
         smooth_normals=settings.smooth_normals,
-        region=camera.centred_region(width, height, settings.region_size),
-        threads=thread_count(settings))
+        region=camera.centred_region(render_width, render_height,
+                                     int(round(settings.region_size * scale))),
+        threads=thread_count(settings), intersector=settings.intersector,
+        shadow_offset=settings.shadow_offset, render_width=render_width,
+        render_height=render_height)
 
 
 class BackgroundRender:
