@@ -54,7 +54,7 @@ class KDCAST_PG_settings(bpy.types.PropertyGroup):
     preset: EnumProperty(
         name="Preset", description="Speed versus accuracy of the build and the preview "
                                    "(chosen from kdcast's measured trade; see the README)",
-        items=(("DRAFT", "Draft", "Fastest: no perfect splits, small leaves, Moller-Trumbore, "
+        items=(("DRAFT", "Draft", "Fastest: no perfect splits, K_T 40, Moller-Trumbore, "
                                   "half resolution upscaled"),
                ("BALANCED", "Balanced", "The defaults: perfect splits, watertight float32 test, "
                                         "full resolution"),

@@ -16,34 +16,25 @@ import numpy as np
 
 PRESET_NAMES = ("draft", "balanced", "exact")
 
+def _preset(build, intersector, resolution_scale, shadow_offset="scaled"):
+    sah = dict(traversal_cost=15.0, intersection_cost=20.0, empty_bonus=0.8, max_depth=None, clip=True, leaf_size=0)
+    return {"build": {**sah, **build}, "query": dict(intersector=intersector),
+            "render": dict(intersector=intersector, shadow_offset=shadow_offset),
+            "resolution_scale": resolution_scale}
+
+
 PRESETS = {
-    # Fastest point of the front: plain triangle bounds (no clipping) build several times faster,
-    # small nodes stop splitting, Möller–Trumbore skips the watertight test's exact-zero redo,
-    # and a half-resolution frame casts a quarter of the rays.
-    "draft": {
-        "build": dict(traversal_cost=15.0, intersection_cost=20.0, empty_bonus=0.8, max_depth=None,
-                      clip=False, leaf_size=2),
-        "query": dict(intersector="fast"),
-        "render": dict(intersector="fast", shadow_offset="scaled"),
-        "resolution_scale": 0.5,
-    },
+    # The fastest point of the measured front for "build, then a frame" (README, "Speed versus
+    # accuracy"): plain triangle bounds (no clipping) and K_T = 40, which makes splits look dearer,
+    # build a tree of about a third of the nodes faster, and trace it almost as fast;
+    # Möller–Trumbore skips the watertight test's shear and exact-zero redo (it may leak through
+    # an edge a ray hits exactly); half the width and height cast a quarter of the rays.
+    "draft": _preset(dict(traversal_cost=40.0, clip=False), "fast", 0.5),
     # Today's defaults: Wald & Havran's constants, perfect splits, the watertight float32 test.
-    "balanced": {
-        "build": dict(traversal_cost=15.0, intersection_cost=20.0, empty_bonus=0.8, max_depth=None,
-                      clip=True, leaf_size=0),
-        "query": dict(intersector="watertight"),
-        "render": dict(intersector="watertight", shadow_offset="scaled"),
-        "resolution_scale": 1.0,
-    },
+    "balanced": _preset({}, "watertight", 1.0),
     # The watertight test in double on double rays: the same hit and triangle as the float64
     # reference on every ray tested, at full resolution.
-    "exact": {
-        "build": dict(traversal_cost=15.0, intersection_cost=20.0, empty_bonus=0.8, max_depth=None,
-                      clip=True, leaf_size=0),
-        "query": dict(intersector="float64"),
-        "render": dict(intersector="float64", shadow_offset="scaled"),
-        "resolution_scale": 1.0,
-    },
+    "exact": _preset({}, "float64", 1.0),
 }
 
 
