@@ -5,7 +5,7 @@ positions), same leaves with the same triangles in the same order, same statisti
 
 Inputs are random and adversarial soups (triangles lying in candidate planes, coincident
 duplicates, zero-area and sliver triangles, grids, whole-box spanners, huge and tiny scales and
-offsets) over all settings (clip on/off, K_T / K_I / lambda, max_depth, max_duplication, threads),
+offsets) over all settings (clip on/off, K_T / K_I / lambda, max_depth, max_duplication, leaf_size, threads),
 plus hand-made cases; queries on the nlogn tree are checked against the linear list.
 """
 import numpy as np
@@ -45,6 +45,7 @@ configs = st.fixed_dictionaries({
     "max_depth": st.sampled_from([None, 0, 1, 3, 12, 40]),
     "max_duplication": st.sampled_from([8.0, 1.0, 1.5, 3.0, float("inf")]),
     "threads": st.sampled_from([1, 2]),
+    "leaf_size": st.sampled_from([0, 0, 1, 4, 32]),
 })
 
 kind_counts = st.fixed_dictionaries({kind: st.integers(0, 60) for kind in geometry.ADVERSARIAL_KINDS})

@@ -116,8 +116,12 @@ py::array_t<bool> occluded_batch(const Accel& accel, const py::handle& origins, 
 
 SweepConfig make_config(double traversal_cost, double intersection_cost, double empty_bonus,
                         const std::optional<int>& max_depth, bool clip, const py::handle& threads,
-                        double max_duplication = SweepConfig().max_duplication) {
+                        double max_duplication = SweepConfig().max_duplication, long long leaf_size = 0) {
     SweepConfig c;
+    if (leaf_size < 0 || leaf_size > (1ll << 30))
+        throw py::value_error("leaf_size must be in [0, 2^30] (0: the SAH decides every leaf), got " +
+                              std::to_string(leaf_size));
+    c.leaf_size = std::uint32_t(leaf_size);
     c.max_duplication = float(max_duplication);
     c.traversal_cost = float(traversal_cost);
     c.intersection_cost = float(intersection_cost);
@@ -150,8 +154,9 @@ BuildAlgorithm algorithm_arg(const std::string& name) {
 std::shared_ptr<KdTree> build_tree(const py::handle& vertices, const py::handle& triangles, double traversal_cost,
                                    double intersection_cost, double empty_bonus, std::optional<int> max_depth,
                                    bool clip, const py::handle& threads, const py::handle& progress,
-                                   double max_duplication, const std::string& algorithm) {
-    SweepConfig config = make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads, max_duplication);
+                                   double max_duplication, long long leaf_size, const std::string& algorithm) {
+    SweepConfig config = make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads,
+                                     max_duplication, leaf_size);
     config.algorithm = algorithm_arg(algorithm);
     const SweepBuilder builder(config);
     if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
@@ -321,8 +326,9 @@ void bind_core(py::module_& m) {
              py::arg("traversal_cost") = 15.0, py::arg("intersection_cost") = 20.0, py::arg("empty_bonus") = 0.8,
              py::arg("max_depth") = py::none(), py::arg("clip") = true, py::arg("threads") = py::none(),
              py::arg("progress") = py::none(), py::arg("max_duplication") = SweepConfig().max_duplication,
-             py::arg("algorithm") = "nlog2n",
+             py::arg("leaf_size") = 0, py::arg("algorithm") = "nlog2n",
              "Builds the tree. max_duplication bounds the references at that many per triangle.\n"
+             "leaf_size: nodes with at most this many triangles become leaves without a sweep (0: SAH only).\n"
              "algorithm: 'nlog2n' (sort every node's events) or 'nlogn' (sort once at the root, then\n"
              "splice and merge); both build the identical tree.\n"
              "progress(fraction) -> bool is called from this thread about every 40 ms;\n"

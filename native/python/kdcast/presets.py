@@ -1,0 +1,65 @@
+"""Draft / Balanced / Exact: points on the measured speed-versus-accuracy trade.
+
+Each preset is chosen from the Pareto front that ``bench/bench_tradeoff.py`` measures (the README's
+"Speed versus accuracy" section has the numbers). A preset has four parts:
+
+* ``build``: keyword arguments of :class:`kdcast.KdTree`;
+* ``query``: keyword arguments of ``KdTree.intersect`` / ``occluded``;
+* ``render``: keyword arguments of :func:`kdcast.render`;
+* ``resolution_scale``: render at this fraction of the width and height, then :func:`upscale`.
+
+Use ``kdcast.preset("draft")`` for a fresh copy to change freely.
+"""
+import copy
+
+import numpy as np
+
+PRESET_NAMES = ("draft", "balanced", "exact")
+
+def _preset(build, intersector, resolution_scale, shadow_offset="scaled"):
+    sah = dict(traversal_cost=15.0, intersection_cost=20.0, empty_bonus=0.8, max_depth=None, clip=True, leaf_size=0)
+    return {"build": {**sah, **build}, "query": dict(intersector=intersector),
+            "render": dict(intersector=intersector, shadow_offset=shadow_offset),
+            "resolution_scale": resolution_scale}
+
+
+PRESETS = {
+    # The fastest point of the measured front for "build, then a frame" (README, "Speed versus
+    # accuracy"): plain triangle bounds (no clipping) and K_T = 40, which makes splits look dearer,
+    # build a tree of about a third of the nodes faster, and trace it almost as fast;
+    # Möller–Trumbore skips the watertight test's shear and exact-zero redo (it may leak through
+    # an edge a ray hits exactly); half the width and height cast a quarter of the rays.
+    "draft": _preset(dict(traversal_cost=40.0, clip=False), "fast", 0.5),
+    # Today's defaults: Wald & Havran's constants, perfect splits, the watertight float32 test.
+    "balanced": _preset({}, "watertight", 1.0),
+    # The watertight test in double on double rays: the same hit and triangle as the float64
+    # reference on every ray tested, at full resolution.
+    "exact": _preset({}, "float64", 1.0),
+}
+
+
+def preset(name):
+    """A copy of ``PRESETS[name]`` (case-insensitive): ``{"build", "query", "render", "resolution_scale"}``."""
+    key = str(name).lower()
+    if key not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESET_NAMES)}")
+    return copy.deepcopy(PRESETS[key])
+
+
+def scaled_size(width, height, resolution_scale):
+    """The (width, height) a frame is rendered at before :func:`upscale`: at least one pixel."""
+    if not (0.0 < resolution_scale <= 1.0):
+        raise ValueError(f"resolution_scale must be in (0, 1], got {resolution_scale}")
+    return max(1, int(round(width * resolution_scale))), max(1, int(round(height * resolution_scale)))
+
+
+def upscale(image, width, height):
+    """Nearest-neighbour resize of an (h, w, C) image to (height, width, C): each output pixel
+    takes the rendered pixel whose footprint holds its centre."""
+    image = np.asarray(image)
+    h, w = image.shape[:2]
+    if (h, w) == (height, width):
+        return image
+    rows = np.minimum(((np.arange(height) + 0.5) * h / height).astype(np.intp), h - 1)
+    cols = np.minimum(((np.arange(width) + 0.5) * w / width).astype(np.intp), w - 1)
+    return image[rows[:, None], cols[None, :]]
