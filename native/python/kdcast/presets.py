@@ -26,10 +26,11 @@ def _preset(build, intersector, resolution_scale, shadow_offset="scaled"):
 PRESETS = {
     # The fastest point of the measured front for "build, then a frame" (README, "Speed versus
     # accuracy"): plain triangle bounds (no clipping) and K_T = 40, which makes splits look dearer,
-    # build a tree of about a third of the nodes faster, and trace it almost as fast;
-    # Möller–Trumbore skips the watertight test's shear and exact-zero redo (it may leak through
-    # an edge a ray hits exactly); half the width and height cast a quarter of the rays.
-    "draft": _preset(dict(traversal_cost=40.0, clip=False), "fast", 0.5),
+    # build a tree of about a third of the nodes faster, and trace it almost as fast; half the
+    # width and height cast a quarter of the rays. The watertight test stays: since primary rays
+    # travel in four-ray packets it is faster than the single-ray Möller–Trumbore test ("fast"),
+    # which can also leak through an edge a ray hits exactly.
+    "draft": _preset(dict(traversal_cost=40.0, clip=False), "watertight", 0.5),
     # Today's defaults: Wald & Havran's constants, perfect splits, the watertight float32 test.
     "balanced": _preset({}, "watertight", 1.0),
     # The watertight test in double on double rays: the same hit and triangle as the float64
