@@ -64,10 +64,11 @@ log "running pytest $* (hypothesis profile 'sanitize', $examples examples)"
 # an impossible malloc (the hostile-size tests ask for terabytes) returns NULL as it does without
 # ASan (numpy then raises MemoryError). ASan's operator new still aborts instead of throwing
 # std::bad_alloc; KDCAST_UNDER_ASAN=1 lets the one test that relies on bad_alloc skip itself.
-export LD_PRELOAD=$preload
 # log_path: pytest captures file descriptor 2 while a test runs, and a report written there dies
 # with the process; reports go to files instead, printed below when the run fails.
+# Made before LD_PRELOAD is set: mktemp under ASan would report its own leaks and fail.
 reports=$(mktemp -d "${TMPDIR:-/tmp}/kdcast-sanitize.XXXXXX")
+export LD_PRELOAD=$preload
 export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:allocator_may_return_null=1:log_path=$reports/asan
 export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1:log_path=$reports/ubsan
 export KDCAST_UNDER_ASAN=1
