@@ -75,37 +75,36 @@ inline m4 intersect_watertight4(const PacketShear& s, const TriangleVertices& tr
     return ok;
 }
 
-}  // namespace packet_detail
-
-// True when the four rays can share a packet: every direction component nonzero, with ray 0's
-// signs, and the same axis order for the watertight shear.
-inline bool packet_compatible(const Ray* rays) {
-    const RayShear s0(rays[0]);
+// Whether the four rays can share a packet: every direction component nonzero, with ray 0's
+// signs, and the same axis order for the watertight shear. When they can, `shear` holds their
+// shear constants (built once here, used by the traversal).
+inline bool packet_shear(const Ray* rays, PacketShear& shear) {
     for (int i = 0; i < 4; ++i) {
         const Vec3f& d = rays[i].direction;
         if (d.x == 0.0f || d.y == 0.0f || d.z == 0.0f) return false;
         if ((d.x > 0.0f) != (rays[0].direction.x > 0.0f) || (d.y > 0.0f) != (rays[0].direction.y > 0.0f) ||
             (d.z > 0.0f) != (rays[0].direction.z > 0.0f))
             return false;
-        if (i > 0) {
-            const RayShear s(rays[i]);
-            if (s.kx != s0.kx || s.ky != s0.ky || s.kz != s0.kz) return false;
+        const RayShear s(rays[i]);
+        if (i == 0) {
+            shear.kx = s.kx; shear.ky = s.ky; shear.kz = s.kz;
+        } else if (s.kx != shear.kx || s.ky != shear.ky || s.kz != shear.kz) {
+            return false;
         }
+        shear.sx[i] = s.sx; shear.sy[i] = s.sy; shear.sz[i] = s.sz;
+        shear.ox[i] = s.ox; shear.oy[i] = s.oy; shear.oz[i] = s.oz;
     }
     return true;
 }
 
-namespace packet_detail {
-
 // The packet traversal of four compatible rays. Closest hit (AnyHit false): fills hits. Any hit:
 // returns the lanes that hit something, and stops once all lanes that entered the tree have.
 template <bool AnyHit>
-int traverse_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
+int traverse_packet(const KdTree& tree, const Ray* rays, const PacketShear& shear, Hit* hits) {
     f4 origin[3], inverse[3], error[3], t0, t1, tmin, closest, best_u = simd4::splat(0.0f),
                                                             best_v = simd4::splat(0.0f);
     m4 lanes = simd4::splat_mask(false), found = simd4::splat_mask(false);
     m4 best_triangle = m4{-1, -1, -1, -1};
-    PacketShear shear;
     for (int i = 0; i < 4; ++i) {
         Vec3f inv_dir, abs_error;
         float enter = 0.0f, exit = 0.0f;
@@ -119,10 +118,6 @@ int traverse_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
         t1[i] = exit;
         tmin[i] = rays[i].tmin;
         closest[i] = rays[i].tmax;
-        const RayShear s(rays[i]);
-        shear.kx = s.kx; shear.ky = s.ky; shear.kz = s.kz;
-        shear.sx[i] = s.sx; shear.sy[i] = s.sy; shear.sz[i] = s.sz;
-        shear.ox[i] = s.ox; shear.oy[i] = s.oy; shear.oz[i] = s.oz;
     }
     if (simd4::any(lanes)) {
         // Which child comes first along each axis: the same for all four rays.
@@ -216,22 +211,24 @@ int traverse_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
 }  // namespace packet_detail
 
 // Closest hits of four rays with the watertight test; hits[i] is what tree.intersect(rays[i])
-// gives. Incompatible rays (see packet_compatible) are traced one by one.
+// gives. Rays that cannot share a packet (see packet_shear) are traced one by one.
 inline void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
-    if (!packet_compatible(rays)) {
+    packet_detail::PacketShear shear;
+    if (!packet_detail::packet_shear(rays, shear)) {
         for (int i = 0; i < 4; ++i) tree.intersect(rays[i], hits[i]);
         return;
     }
-    packet_detail::traverse_packet<false>(tree, rays, hits);
+    packet_detail::traverse_packet<false>(tree, rays, shear, hits);
 }
 
 // occluded[i] = tree.occluded(rays[i]) for four rays with the watertight test.
 inline void occluded_packet(const KdTree& tree, const Ray* rays, bool* occluded) {
-    if (!packet_compatible(rays)) {
+    packet_detail::PacketShear shear;
+    if (!packet_detail::packet_shear(rays, shear)) {
         for (int i = 0; i < 4; ++i) occluded[i] = tree.occluded(rays[i]);
         return;
     }
-    const int lanes = packet_detail::traverse_packet<true>(tree, rays, nullptr);
+    const int lanes = packet_detail::traverse_packet<true>(tree, rays, shear, nullptr);
     for (int i = 0; i < 4; ++i) occluded[i] = (lanes >> i) & 1;
 }
 
