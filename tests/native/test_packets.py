@@ -1,19 +1,33 @@
-"""Ray packets: KdTree.intersect traces consecutive rays four at a time when they share every
-direction sign and the watertight test's axis order (packet_traversal.hpp). A packet must return
-bit for bit what the single-ray traversal returns, so every case here compares with BruteForce
-(the single-ray watertight test on every triangle) for exact equality of t, triangle, u and v,
-and of occluded() (any-hit packets) over the same rays.
+"""Ray packets: KdTree.intersect traces consecutive rays sixteen at a time when they share every
+direction sign and the watertight test's axis order, else four at a time, else one by one
+(packet_traversal.hpp). A packet must return bit for bit what the single-ray traversal returns,
+so every case here compares with BruteForce (the single-ray watertight test on every triangle)
+for exact equality of t, triangle, u and v, and of occluded() (any-hit packets) over the same
+rays. Every case runs once per packet kernel this CPU has (kdcast.simd_levels(): AVX-512, AVX2,
+SSE on x86-64), since each is a separately compiled copy.
 
-Random rays rarely form packets (four random directions seldom share an octant and a major
-axis), so these tests build rays that do: small bundles around one direction, the way
-neighbouring pixels' primary rays look.
+Random rays rarely form packets (random directions seldom share an octant and a major axis), so
+these tests build rays that do: small bundles around one direction, the way neighbouring
+pixels' primary rays look.
 """
 import numpy as np
+import pytest
 from hypothesis import given, strategies as st
 
 import kdcast
 
 import geometry
+from test_render import camera
+
+
+@pytest.fixture(scope="module", params=kdcast.simd_levels(), autouse=True)
+def simd_level(request):
+    """Runs the module's tests with each packet kernel in turn (module scope: hypothesis forbids
+    function-scoped fixtures)."""
+    before = kdcast.simd_level()
+    kdcast.set_simd_level(request.param)
+    yield request.param
+    kdcast.set_simd_level(before)
 
 
 def assert_same_hits(mesh, origins, directions, t_min=0.0, t_max=None, **tree_args):
@@ -38,14 +52,14 @@ def assert_same_hits(mesh, origins, directions, t_min=0.0, t_max=None, **tree_ar
     return got
 
 
-def bundles(rng, count, lower, upper, spread):
-    """`count` groups of four rays: a shared base direction, each ray's own origin in the box and a
-    direction perturbed by up to `spread` (small spreads keep the group in one packet)."""
+def bundles(rng, count, lower, upper, spread, group=16):
+    """`count` groups of `group` rays: a shared base direction, each ray's own origin in the box and
+    a direction perturbed by up to `spread` (small spreads keep the group in one packet)."""
     lower, upper = np.asarray(lower, np.float64), np.asarray(upper, np.float64)
-    base = np.repeat(geometry.random_directions(rng, count), 4, axis=0)
+    base = np.repeat(geometry.random_directions(rng, count), group, axis=0)
     directions = base + rng.uniform(-spread, spread, base.shape)
     size = np.maximum(upper - lower, 1e-3)
-    origins = rng.uniform(lower - 0.25 * size, upper + 0.25 * size, (4 * count, 3))
+    origins = rng.uniform(lower - 0.25 * size, upper + 0.25 * size, (group * count, 3))
     return origins, directions
 
 
@@ -69,8 +83,11 @@ def test_packets_across_octant_boundaries_and_partial_tails():
 
 
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 300), spread=st.sampled_from([1e-4, 1e-2, 0.3]),
-       kind=st.sampled_from(["random", "grid", "planar", "sliver", "duplicated", "adversarial"]))
-def test_bundles_on_random_and_adversarial_soups_match_brute_force(seed, n, spread, kind):
+       kind=st.sampled_from(["random", "grid", "planar", "sliver", "duplicated", "adversarial"]),
+       group=st.sampled_from([16, 4]))
+def test_bundles_on_random_and_adversarial_soups_match_brute_force(seed, n, spread, kind, group):
+    # Groups of 16 form full packets; groups of 4 never share a 16-ray packet, so each four takes
+    # the four-ray fallback.
     rng = np.random.default_rng(seed)
     if kind == "random":
         mesh = geometry.random_soup(rng, n)
@@ -85,7 +102,7 @@ def test_bundles_on_random_and_adversarial_soups_match_brute_force(seed, n, spre
     else:
         mesh = geometry.adversarial_soup(rng, {"random": n, "planar": n // 2, "sliver": n // 4, "degenerate": 4})
     lower, upper = geometry.bounds(mesh)
-    origins, directions = bundles(rng, 64, lower, upper, spread)
+    origins, directions = bundles(rng, 64 * 4 // group, lower, upper, spread, group)
     assert_same_hits(mesh, origins, directions)
     assert_same_hits(mesh, origins, directions, clip=False, traversal_cost=1.0)
 
@@ -127,3 +144,32 @@ def test_rays_missing_the_root_box_beside_rays_that_hit():
     hits = assert_same_hits(mesh, origins, directions)
     tri = np.asarray(hits.triangle)
     assert np.all(tri[0::4] >= 0) and np.all(tri[1::4] < 0)
+
+
+def test_rays_missing_the_root_box_at_every_lane_position():
+    # One lane of each packet hits, at each of the 16 positions in turn; the rest miss the box.
+    mesh = geometry.icosphere(2)
+    origins = np.tile([50.0, 50.0, 5.0], (16 * 16, 1))
+    origins[np.arange(16) * 17] = [0.1, 0.1, 5.0]
+    directions = np.tile([0.001, 0.002, -1.0], (len(origins), 1))
+    hits = assert_same_hits(mesh, origins, directions)
+    assert np.count_nonzero(np.asarray(hits.triangle) >= 0) == 16
+
+
+def test_render_matches_brute_force_exactly():
+    # The renderer's primary rays go in 4 x 4 pixel packets; the region's odd size leaves partial
+    # blocks on two sides, traced ray by ray.
+    vertices, triangles = geometry.goal_scene(2000)
+    scene = kdcast.Scene(vertices, triangles)
+    view_inverse, projection_inverse = camera((0.0, -12.0, 5.0), (0.0, 0.0, 0.8), 67, 45)
+    args = (view_inverse, projection_inverse, 67, 45, (5.0, -5.0, 10.0))
+    got, _ = kdcast.render(scene, kdcast.KdTree(vertices, triangles), *args, shadows=True)
+    want, _ = kdcast.render(scene, kdcast.BruteForce(vertices, triangles), *args, shadows=True)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_simd_levels_can_be_listed_and_chosen():
+    levels = kdcast.simd_levels()
+    assert levels and kdcast.simd_level() in levels
+    with pytest.raises(ValueError, match="unknown SIMD level"):
+        kdcast.set_simd_level("mmx")

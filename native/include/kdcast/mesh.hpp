@@ -4,7 +4,9 @@
 #pragma once
 #include <algorithm>
 #include <array>
+#include <cstddef>
 #include <cstdint>
+#include <type_traits>
 #include <vector>
 
 #include "kdcast/bbox.hpp"
@@ -21,7 +23,13 @@ constexpr double min_direction = 1e-30;
 
 struct TriangleVertices {
     Vec3f p0, p1, p2;
+    // The nine coordinates as one array (p0.x, p0.y, ..., p2.z), for code that picks a
+    // coordinate by a run-time axis; the layout is checked below.
+    const float* coordinates() const { return &p0.x; }
 };
+static_assert(sizeof(TriangleVertices) == 9 * sizeof(float) && offsetof(TriangleVertices, p1) == 3 * sizeof(float) &&
+                  offsetof(TriangleVertices, p2) == 6 * sizeof(float) && std::is_standard_layout_v<TriangleVertices>,
+              "TriangleVertices must be nine packed floats");
 
 class Mesh {
 public:

@@ -51,20 +51,12 @@ Hits intersect_with(const Accel& accel, const py::handle& origins, const py::han
     {
         py::gil_scoped_release release;
         parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
-            auto store = [&](std::size_t i, const HitT<Real>& h) {
-                t[i] = float(h.t); tri[i] = h.triangle; u[i] = float(h.u); v[i] = float(h.v);
-            };
-            // Consecutive rays in fours: neighbouring pixels of an image share a packet.
-            std::size_t i = b;
-            for (; i + 4 <= e; i += 4) {
-                HitT<Real> h[4];
-                intersect_four<Test>(accel, &rays[i], h);
-                for (int k = 0; k < 4; ++k) store(i + std::size_t(k), h[k]);
-            }
-            for (; i < e; ++i) {
-                HitT<Real> h;
-                accel.template intersect<Test>(rays[i], h);
-                store(i, h);
+            // Consecutive rays in packets: neighbouring pixels of an image share one.
+            std::vector<HitT<Real>> h(e - b);
+            intersect_rays<Test>(accel, &rays[b], e - b, h.data());
+            for (std::size_t i = b; i < e; ++i) {
+                const HitT<Real>& hit = h[i - b];
+                t[i] = float(hit.t); tri[i] = hit.triangle; u[i] = float(hit.u); v[i] = float(hit.v);
             }
         });
     }
@@ -93,9 +85,7 @@ py::array_t<bool> occluded_with(const Accel& accel, const py::handle& origins, c
     {
         py::gil_scoped_release release;
         parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
-            std::size_t i = b;
-            for (; i + 4 <= e; i += 4) occluded_four<Test>(accel, &rays[i], o + i);
-            for (; i < e; ++i) o[i] = accel.template occluded<Test>(rays[i]);
+            occluded_rays<Test>(accel, &rays[b], e - b, o + b);
         });
     }
     return out;
@@ -388,6 +378,24 @@ void bind_core(py::module_& m) {
         return d;
     });
     m.def("hardware_threads", &hardware_threads, "Threads used when threads=None.");
+    m.def("simd_levels", &simd_levels,
+          "The ray-packet kernels this CPU can run, fastest first ('avx2', 'sse', ... ).");
+    m.def("simd_level", &simd_level, "The ray-packet kernel in use.");
+    m.def(
+        "set_simd_level",
+        [](const std::string& level) {
+            try {
+                set_simd_level(level);
+            } catch (const std::invalid_argument& e) {
+                throw py::value_error(std::string(e.what()) + "; this CPU runs: " + [] {
+                    std::string names;
+                    for (const std::string& n : simd_levels()) names += (names.empty() ? "" : ", ") + n;
+                    return names;
+                }());
+            }
+        },
+        py::arg("level"),
+        "Picks the ray-packet kernel (for benchmarks and tests); every kernel returns the same hits.");
 }
 
 }  // namespace kdcast::bindings

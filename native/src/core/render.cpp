@@ -36,43 +36,57 @@ void check_same_geometry(const Scene& scene, const Mesh& accel_mesh) {
 
 namespace {
 
-template <class Accel, class Test>
+template <class Test>
 class PixelShader {
 public:
-    PixelShader(const Scene& scene, const Accel& accel, const RenderSettings& settings)
-        : scene_(scene), accel_(accel), settings_(settings) {}
+    PixelShader(const Scene& scene, const RenderSettings& settings) : scene_(scene), settings_(settings) {}
 
     using Real = typename Test::Real;
 
-    Vec3d shade(const RayT<Real>& ray, const HitT<Real>& hit) const {
+    // What shading a hit needs, split at the one question the kd-tree answers: is the light
+    // visible? The renderer traces the shadow rays of a whole pixel block together (packets).
+    struct Surface {
+        const Material* material = nullptr;
+        Vec3d n, l, v;
+        bool wants_shadow_ray = false;  // false: the light's visibility does not change the colour
+        RayT<Real> shadow_ray;
+    };
+
+    Surface prepare(const RayT<Real>& ray, const HitT<Real>& hit) const {
+        Surface s;
         const std::size_t tri = std::size_t(hit.triangle);
-        const Material& material = scene_.material_of(tri);
+        s.material = &scene_.material_of(tri);
         const Vec3d p = scene_.point_on(tri, double(hit.u), double(hit.v));
         const Vec3d to_light = settings_.light_position - p;
         const double light_distance = length(to_light);
         // A light exactly on the surface lights nothing in particular; keep the ambient term.
-        const Vec3d l = light_distance > 0.0 ? to_light / light_distance : Vec3d(0.0, 0.0, 0.0);
-        Vec3d n = settings_.smooth_normals ? scene_.shading_normal(tri, double(hit.u), double(hit.v))
-                                           : Vec3d(scene_.geometric_normal(tri));
-        if (settings_.shading == ShadingModel::simple) {
-            const bool dark = settings_.shadows && in_shadow(tri, p, l, light_distance);
-            return shade_simple(n, l, material, dark);
+        s.l = light_distance > 0.0 ? to_light / light_distance : Vec3d(0.0, 0.0, 0.0);
+        s.n = settings_.smooth_normals ? scene_.shading_normal(tri, double(hit.u), double(hit.v))
+                                       : Vec3d(scene_.geometric_normal(tri));
+        if (settings_.shading == ShadingModel::brdf) {
+            s.v = -Vec3d(ray.direction);
+            if (dot(s.n, s.v) < 0.0) s.n = -s.n;
         }
-        const Vec3d v = -Vec3d(ray.direction);
-        if (dot(n, v) < 0.0) n = -n;
-        // Only a lit surface can be shadowed: skip the occlusion ray when N·L already says dark.
-        const bool dark = settings_.shadows && dot(n, l) > 0.0 && in_shadow(tri, p, l, light_distance);
-        return shade_brdf(n, l, v, material, settings_.lighting, dark);
+        // Only a lit surface can be shadowed: under the BRDF, skip the ray when N·L says dark.
+        const bool may_be_lit = settings_.shading == ShadingModel::simple || dot(s.n, s.l) > 0.0;
+        s.wants_shadow_ray = settings_.shadows && may_be_lit && shadow_ray(tri, p, s.l, light_distance, s.shadow_ray);
+        return s;
+    }
+
+    Vec3d finish(const Surface& s, bool dark) const {
+        if (settings_.shading == ShadingModel::simple) return shade_simple(s.n, s.l, *s.material, dark);
+        return shade_brdf(s.n, s.l, s.v, *s.material, settings_.lighting, dark);
     }
 
 private:
-    // An occlusion ray from p towards the light, starting just off the surface (see render.hpp):
+    // The occlusion ray from p towards the light, starting just off the surface (see render.hpp):
     // moving along L alone would not clear the surface under grazing light. ShadowOffset::fixed
     // does just that, the course's p + 1e-3 L, so the benchmark can count what it costs.
-    bool in_shadow(std::size_t tri, const Vec3d& p, const Vec3d& l, double light_distance) const {
+    // False when there is nothing to trace (the light sits on the surface).
+    bool shadow_ray(std::size_t tri, const Vec3d& p, const Vec3d& l, double light_distance, RayT<Real>& ray) const {
         if (!(light_distance > 0.0)) return false;
         if (settings_.shadow_offset == ShadowOffset::fixed)
-            return occluded_towards_light(p + l * shadow_offset_along_light, shadow_offset_along_light);
+            return ray_towards_light(p + l * shadow_offset_along_light, shadow_offset_along_light, ray);
         const TriangleVertices& c = scene_.mesh().corners(tri);
         const double magnitude = std::max({max_component(abs(p)), double(max_component(abs(c.p0))),
                                            double(max_component(abs(c.p1))), double(max_component(abs(c.p2)))});
@@ -81,26 +95,24 @@ private:
             std::max(shadow_offset_along_light * std::min(1.0, scene_.extent()), off_surface);
         const Vec3d ng(scene_.geometric_normal(tri));
         const double side = dot(ng, l) >= 0.0 ? 1.0 : -1.0;
-        return occluded_towards_light(p + l * along_light + ng * (side * off_surface), along_light);
+        return ray_towards_light(p + l * along_light + ng * (side * off_surface), along_light, ray);
     }
 
-    // Whether anything lies between `origin` and the light, stopping `eps` short of the light.
-    bool occluded_towards_light(const Vec3d& origin, double eps) const {
-        RayT<Real> ray;
+    // The segment from `origin` towards the light, stopping `eps` short of it so a light sitting
+    // on a surface does not shadow itself. False when that leaves nothing.
+    bool ray_towards_light(const Vec3d& origin, double eps, RayT<Real>& ray) const {
         ray.origin = Vec3<Real>(origin);
         const Vec3d to_light = settings_.light_position - Vec3d(ray.origin);
         const double distance = length(to_light);
-        // Stop short of the light so a light sitting on a surface does not shadow itself.
         const double reach = distance - eps;
         if (!(reach > 0.0)) return false;
         ray.direction = Vec3<Real>(to_light / distance);
         ray.tmin = Real(0);
         ray.tmax = Real(reach);
-        return accel_.template occluded<Test>(ray);
+        return true;
     }
 
     const Scene& scene_;
-    const Accel& accel_;
     const RenderSettings& settings_;
 };
 
@@ -154,7 +166,8 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
     const std::size_t tile_count = tiles_x * tiles_y;
     const double total_pixels = double(region.pixels());
 
-    const PixelShader<Accel, Test> shader(scene, accel, settings);
+    using Shader = PixelShader<Test>;
+    const Shader shader(scene, settings);
     std::atomic<long long> pixels_done{0};
     std::atomic<bool> cancelled{false};
 
@@ -163,31 +176,49 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
             if (cancelled.load(std::memory_order_relaxed)) return;
             const int x0 = region.x0 + int(t % tiles_x) * tile, y0 = region.y0 + int(t / tiles_x) * tile;
             const int x1 = std::min(x0 + tile, region.x1), y1 = std::min(y0 + tile, region.y1);
-            for (int y = y0; y < y1; ++y) {
-                float* row = image.pixels + std::size_t(y) * std::size_t(image.width) * 3;
-                auto write_pixel = [&](int x, const RayT<Real>& ray, const HitT<Real>& hit) {
-                    float* px = row + 3 * std::size_t(x);
-                    if (hit.found()) {
-                        const Vec3d c = shader.shade(ray, hit);
-                        px[0] = float(c.x); px[1] = float(c.y); px[2] = float(c.z);
-                    } else {
-                        px[0] = px[1] = px[2] = settings.background;
+            // Primary rays in blocks of 4 x 4 pixels: a full block is one packet.
+            static_assert(packet_size == 16, "a block of 4 x 4 pixels is one packet");
+            for (int by = y0; by < y1; by += 4) {
+                for (int bx = x0; bx < x1; bx += 4) {
+                    const int bw = std::min(4, x1 - bx), bh = std::min(4, y1 - by);
+                    RayT<Real> rays[packet_size];
+                    HitT<Real> hits[packet_size];
+                    for (int j = 0; j < bh; ++j)
+                        for (int i = 0; i < bw; ++i) rays[j * bw + i] = camera.primary_ray<Real>(bx + i, by + j);
+                    const int n = bw * bh;
+                    intersect_rays<Test>(accel, rays, std::size_t(n), hits);
+                    // The block's shadow rays, traced together: rays from neighbouring points to
+                    // one light are as coherent as the primary rays.
+                    typename Shader::Surface surfaces[packet_size];
+                    RayT<Real> shadow_rays[packet_size];
+                    int shadow_pixel[packet_size];
+                    bool dark[packet_size] = {};
+                    int shadow_count = 0;
+                    for (int k = 0; k < n; ++k) {
+                        if (!hits[k].found()) continue;
+                        surfaces[k] = shader.prepare(rays[k], hits[k]);
+                        if (!surfaces[k].wants_shadow_ray) continue;
+                        shadow_pixel[shadow_count] = k;
+                        shadow_rays[shadow_count++] = surfaces[k].shadow_ray;
                     }
-                };
-                // Four neighbouring pixels' primary rays travel as one packet where they can.
-                int x = x0;
-                for (; x + 4 <= x1; x += 4) {
-                    RayT<Real> rays[4];
-                    HitT<Real> hits[4];
-                    for (int k = 0; k < 4; ++k) rays[k] = camera.primary_ray<Real>(x + k, y);
-                    intersect_four<Test>(accel, rays, hits);
-                    for (int k = 0; k < 4; ++k) write_pixel(x + k, rays[k], hits[k]);
-                }
-                for (; x < x1; ++x) {
-                    const RayT<Real> ray = camera.primary_ray<Real>(x, y);
-                    HitT<Real> hit;
-                    accel.template intersect<Test>(ray, hit);
-                    write_pixel(x, ray, hit);
+                    if (shadow_count > 0) {
+                        bool occluded[packet_size];
+                        occluded_rays<Test>(accel, shadow_rays, std::size_t(shadow_count), occluded);
+                        for (int i = 0; i < shadow_count; ++i) dark[shadow_pixel[i]] = occluded[i];
+                    }
+                    for (int j = 0; j < bh; ++j) {
+                        float* row = image.pixels + std::size_t(by + j) * std::size_t(image.width) * 3;
+                        for (int i = 0; i < bw; ++i) {
+                            float* px = row + 3 * std::size_t(bx + i);
+                            const int k = j * bw + i;
+                            if (hits[k].found()) {
+                                const Vec3d c = shader.finish(surfaces[k], dark[k]);
+                                px[0] = float(c.x); px[1] = float(c.y); px[2] = float(c.z);
+                            } else {
+                                px[0] = px[1] = px[2] = settings.background;
+                            }
+                        }
+                    }
                 }
             }
             pixels_done.fetch_add((long long)(x1 - x0) * (y1 - y0), std::memory_order_relaxed);

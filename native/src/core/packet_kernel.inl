@@ -1,0 +1,403 @@
+// The ray-packet kernel (Wald 2004), generic over the lane width W and the number of groups G:
+// W*G coherent rays, such as neighbouring pixels' primary rays, walk the kd-tree together. A node
+// is visited when any of them needs it, and each lane keeps exactly the interval and the masks the
+// single-ray traversal (kdtree.hpp) would have, so a packet returns bit for bit the single-ray
+// hits. What it saves is the per-node and per-triangle work, shared by the lanes of one instruction.
+// Only rays that agree on every direction sign and on the watertight test's axis order can share
+// a packet (the near child and the shear's axes are then common).
+//
+// The lanes are the compiler's vector extensions (GCC and Clang), so one source serves SSE, AVX2,
+// AVX-512 and NEON without writing any instruction set by hand. Every operation is the IEEE
+// operation of the scalar code lane by lane (the build disables FMA contraction), which is what
+// makes a lane compute bit for bit what the single-ray code computes, whatever the width.
+//
+// packet_kernels.cpp includes this file once per instruction set, each time into its own namespace
+// (KDCAST_PACKET_ISA) and under that instruction set's target pragma: the vector code is then
+// compiled for it from the start, and no copy built for a wider instruction set can be merged
+// with, or reached from, the code that runs everywhere. Hence no include guard.
+
+namespace kdcast {
+namespace KDCAST_PACKET_ISA {
+
+namespace simd {
+
+// Lanes<W>::f holds W floats, Lanes<W>::m W masks (a lane all ones: true, zero: false).
+template <int W>
+struct Lanes;
+template <>
+struct Lanes<4> {
+    typedef float f __attribute__((vector_size(16)));
+    typedef std::int32_t m __attribute__((vector_size(16)));
+};
+template <>
+struct Lanes<8> {
+    typedef float f __attribute__((vector_size(32)));
+    typedef std::int32_t m __attribute__((vector_size(32)));
+};
+template <>
+struct Lanes<16> {
+    typedef float f __attribute__((vector_size(64)));
+    typedef std::int32_t m __attribute__((vector_size(64)));
+};
+using f4 = Lanes<4>::f;
+using m4 = Lanes<4>::m;
+
+// Every lane s (written as an initializer list, which the compiler turns into one broadcast).
+template <class V, class S, std::size_t... I>
+KDCAST_SIMD_INLINE V splat_lanes(S s, std::index_sequence<I...>) {
+    using T = std::remove_reference_t<decltype(V{}[0])>;
+    return V{((void)I, T(s))...};
+}
+template <class V, class S>
+KDCAST_SIMD_INLINE V splat(S s) { return splat_lanes<V>(s, std::make_index_sequence<sizeof(V) / 4>{}); }
+
+// A whole vector from / to memory (no alignment needed).
+template <class V, class S>
+KDCAST_SIMD_INLINE V load(const S* p) {
+    V v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
+template <class V, class S>
+KDCAST_SIMD_INLINE void store(S* p, V v) { std::memcpy(p, &v, sizeof v); }
+
+// (m ? a : b) lane by lane, as bit operations (portable across the two compilers).
+template <class F, class M>
+KDCAST_SIMD_INLINE F select(M m, F a, F b) { return F((M(a) & m) | (M(b) & ~m)); }
+template <class M>
+KDCAST_SIMD_INLINE M select_mask(M m, M a, M b) { return (a & m) | (b & ~m); }
+
+// The same argument order and tie behaviour as std::min / std::max.
+template <class F>
+KDCAST_SIMD_INLINE F min(F a, F b) { return select(b < a, b, a); }
+template <class F>
+KDCAST_SIMD_INLINE F max(F a, F b) { return select(a < b, b, a); }
+template <class F>
+KDCAST_SIMD_INLINE F abs(F a) {
+    using M = decltype(a < a);
+    return F(M(a) & 0x7fffffff);
+}
+
+// One bit per lane, lane 0 in bit 0: the instruction set's movemask where this copy is compiled
+// for it (KDCAST_PACKET_X86_WIDTH, the widest vector of its target), else four lanes at a time.
+KDCAST_SIMD_INLINE int bits(Lanes<4>::m m) {
+#if defined(KDCAST_PACKET_X86_WIDTH)
+    return _mm_movemask_ps(__m128(m));
+#else
+    return (m[0] ? 1 : 0) | (m[1] ? 2 : 0) | (m[2] ? 4 : 0) | (m[3] ? 8 : 0);
+#endif
+}
+KDCAST_SIMD_INLINE int bits(Lanes<8>::m m) {
+#if defined(KDCAST_PACKET_X86_WIDTH) && KDCAST_PACKET_X86_WIDTH >= 8
+    return _mm256_movemask_ps(__m256(m));
+#else
+    return bits(Lanes<4>::m(__builtin_shufflevector(m, m, 0, 1, 2, 3))) |
+           bits(Lanes<4>::m(__builtin_shufflevector(m, m, 4, 5, 6, 7))) << 4;
+#endif
+}
+KDCAST_SIMD_INLINE int bits(Lanes<16>::m m) {
+#if defined(KDCAST_PACKET_X86_WIDTH) && KDCAST_PACKET_X86_WIDTH >= 16
+    return int(_mm512_cmplt_epi32_mask(__m512i(m), _mm512_setzero_si512()));
+#else
+    return bits(Lanes<8>::m(__builtin_shufflevector(m, m, 0, 1, 2, 3, 4, 5, 6, 7))) |
+           bits(Lanes<8>::m(__builtin_shufflevector(m, m, 8, 9, 10, 11, 12, 13, 14, 15))) << 8;
+#endif
+}
+template <class M>
+KDCAST_SIMD_INLINE bool any(M m) { return bits(m) != 0; }
+
+// A wider packet kept as G groups of W lanes: group g in bits W*g .. W*g + W-1.
+template <class M, int G>
+KDCAST_SIMD_INLINE int bits(const M (&m)[G]) {
+    constexpr int width = int(sizeof(M) / sizeof(std::int32_t));
+    int r = 0;
+    for (int g = 0; g < G; ++g) r |= bits(m[g]) << (width * g);
+    return r;
+}
+template <class M, int G>
+KDCAST_SIMD_INLINE bool any(const M (&m)[G]) {
+    M r = m[0];
+    for (int g = 1; g < G; ++g) r |= m[g];
+    return any(r);
+}
+
+}  // namespace simd
+
+// The watertight test's per-ray constants for a packet of G groups of W lanes (the axes are common).
+// Kept as plain floats: filled ray by ray, read a whole group at a time (simd::load).
+template <int W, int G>
+struct PacketShear {
+    int kx = 0, ky = 1, kz = 2;
+    alignas(64) float sx[W * G], sy[W * G], sz[W * G], ox[W * G], oy[W * G], oz[W * G];
+};
+
+// One triangle's corners in the shear's axis order, each coordinate splatted across the lanes:
+// loaded once per triangle and shared by every group of the packet.
+template <int W>
+struct SplatTriangle {
+    using F = typename simd::Lanes<W>::f;
+    F a[3], b[3], c[3];  // [0] = kx, [1] = ky, [2] = kz
+};
+template <int W>
+KDCAST_SIMD_INLINE SplatTriangle<W> splat_triangle(const TriangleVertices& tri, int kx, int ky, int kz) {
+    using F = typename simd::Lanes<W>::f;
+    const float* c9 = tri.coordinates();
+    const int k[3] = {kx, ky, kz};
+    SplatTriangle<W> out;
+    for (int i = 0; i < 3; ++i) {
+        out.a[i] = simd::splat<F>(c9[k[i]]);
+        out.b[i] = simd::splat<F>(c9[3 + k[i]]);
+        out.c[i] = simd::splat<F>(c9[6 + k[i]]);
+    }
+    return out;
+}
+
+// intersect_watertight (triangle.hpp) on group g of a packet against one triangle: the same
+// operations in the same order, lane by lane. Returns the lanes (of `lanes`) that hit inside
+// [tmin, tmax].
+template <int W, int G, class F = typename simd::Lanes<W>::f, class M = typename simd::Lanes<W>::m>
+KDCAST_SIMD_INLINE M intersect_watertight_lanes(const PacketShear<W, G>& s, int g, const SplatTriangle<W>& tri,
+                                                M lanes, F tmin, F tmax, F& t_out, F& u_out, F& v_out) {
+    const F sx = simd::load<F>(s.sx + W * g), sy = simd::load<F>(s.sy + W * g);
+    const F ox = simd::load<F>(s.ox + W * g), oy = simd::load<F>(s.oy + W * g), oz = simd::load<F>(s.oz + W * g);
+    const F az = tri.a[2] - oz, bz = tri.b[2] - oz, cz = tri.c[2] - oz;
+    const F ax = (tri.a[0] - ox) - sx * az, ay = (tri.a[1] - oy) - sy * az;
+    const F bx = (tri.b[0] - ox) - sx * bz, by = (tri.b[1] - oy) - sy * bz;
+    const F cx = (tri.c[0] - ox) - sx * cz, cy = (tri.c[1] - oy) - sy * cz;
+    F u = cx * by - cy * bx;
+    F v = ax * cy - ay * cx;
+    F w = bx * ay - by * ax;
+    const F zero = simd::splat<F>(0.0f);
+    // The scalar test's min/max form (std::min / std::max, same argument order).
+    const auto mixed = [&](F a, F b, F c) {
+        return (simd::min(a, simd::min(b, c)) < zero) & (simd::max(a, simd::max(b, c)) > zero);
+    };
+    M ok = lanes & ~mixed(u, v, w);
+    if (!simd::any(ok)) return ok;
+    // Exact zeros are redone in double, lane by lane, as the single-ray test does.
+    const int redo = simd::bits(M(ok & ((u == zero) | (v == zero) | (w == zero))));
+    if (redo) {
+        for (int i = 0; i < W; ++i) {
+            if (!(redo & (1 << i))) continue;
+            u[i] = float(double(cx[i]) * double(by[i]) - double(cy[i]) * double(bx[i]));
+            v[i] = float(double(ax[i]) * double(cy[i]) - double(ay[i]) * double(cx[i]));
+            w[i] = float(double(bx[i]) * double(ay[i]) - double(by[i]) * double(ax[i]));
+        }
+        ok &= ~mixed(u, v, w);
+    }
+    const F det = u + v + w;
+    ok &= det != zero;
+    const F t_scaled = u * az + v * bz + w * cz;
+    const F t = t_scaled * (simd::load<F>(s.sz + W * g) / det);
+    ok &= (t >= tmin) & (t <= tmax) & (simd::abs(t) < simd::splat<F>(std::numeric_limits<float>::infinity()));
+    if (!simd::any(ok)) return ok;
+    const F inv_det = simd::splat<F>(1.0f) / det;
+    t_out = t;
+    u_out = v * inv_det;
+    v_out = w * inv_det;
+    return ok;
+}
+
+// Whether the W*G rays can share a packet: every direction component nonzero, with ray 0's
+// signs, and the same axis order for the watertight shear. When they can, `shear` holds their
+// shear constants (built once here, used by the traversal).
+template <int W, int G>
+KDCAST_SIMD_INLINE bool packet_shear(const Ray* rays, PacketShear<W, G>& shear) {
+    const Vec3f& d0 = rays[0].direction;
+    for (int i = 0; i < W * G; ++i) {
+        const Vec3f& d = rays[i].direction;
+        if (d.x == 0.0f || d.y == 0.0f || d.z == 0.0f) return false;
+        if ((d.x > 0.0f) != (d0.x > 0.0f) || (d.y > 0.0f) != (d0.y > 0.0f) || (d.z > 0.0f) != (d0.z > 0.0f))
+            return false;
+        const RayShear s(rays[i]);
+        if (i == 0) {
+            shear.kx = s.kx; shear.ky = s.ky; shear.kz = s.kz;
+        } else if (s.kx != shear.kx || s.ky != shear.ky || s.kz != shear.kz) {
+            return false;
+        }
+        shear.sx[i] = s.sx; shear.sy[i] = s.sy; shear.sz[i] = s.sz;
+        shear.ox[i] = s.ox; shear.oy[i] = s.oy; shear.oz[i] = s.oz;
+    }
+    return true;
+}
+
+// The packet traversal of W*G compatible rays. Closest hit (AnyHit false): fills hits. Any hit:
+// returns the lanes that hit something, and stops once all lanes that entered the tree have.
+// Every per-ray quantity is an array of G groups of W lanes; a node costs one load, one branch
+// and G vectors of arithmetic, shared by all W*G rays.
+template <int W, int G, bool AnyHit>
+KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, const PacketShear<W, G>& shear,
+                                       Hit* hits) {
+    using F = typename simd::Lanes<W>::f;
+    using M = typename simd::Lanes<W>::m;
+    // Set up ray by ray in plain arrays, then load a group at a time: inserting single lanes
+    // into wide vectors costs a shuffle each.
+    constexpr int N = W * G;
+    alignas(64) float s_origin[3][N], s_inverse[3][N], s_error[3][N], s_t0[N], s_t1[N], s_tmin[N], s_tmax[N];
+    alignas(64) std::int32_t s_lanes[N];
+    for (int i = 0; i < N; ++i) {
+        const Ray& ray = rays[i];
+        Vec3f inv_dir, abs_error;
+        float enter = 0.0f, exit = 0.0f;
+        s_lanes[i] = tree.ray_setup(ray, inv_dir, abs_error, enter, exit) ? -1 : 0;
+        for (int a = 0; a < 3; ++a) {
+            s_origin[a][i] = ray.origin[a];
+            s_inverse[a][i] = inv_dir[a];
+            s_error[a][i] = abs_error[a];
+        }
+        s_t0[i] = enter;
+        s_t1[i] = exit;
+        s_tmin[i] = ray.tmin;
+        s_tmax[i] = ray.tmax;
+    }
+    F origin[3][G], inverse[3][G], error[3][G], t0[G], t1[G], tmin[G], closest[G], best_u[G], best_v[G];
+    M lanes[G], found[G], best_triangle[G];
+    for (int g = 0; g < G; ++g) {
+        for (int a = 0; a < 3; ++a) {
+            origin[a][g] = simd::load<F>(s_origin[a] + W * g);
+            inverse[a][g] = simd::load<F>(s_inverse[a] + W * g);
+            error[a][g] = simd::load<F>(s_error[a] + W * g);
+        }
+        t0[g] = simd::load<F>(s_t0 + W * g);
+        t1[g] = simd::load<F>(s_t1 + W * g);
+        tmin[g] = simd::load<F>(s_tmin + W * g);
+        closest[g] = simd::load<F>(s_tmax + W * g);
+        lanes[g] = simd::load<M>(s_lanes + W * g);
+        found[g] = simd::splat<M>(0);
+        best_triangle[g] = simd::splat<M>(-1);
+        best_u[g] = best_v[g] = simd::splat<F>(0.0f);
+    }
+    const int entered = simd::bits(lanes);
+    if (entered) {
+        // Which child comes first along each axis: the same for all rays of the packet.
+        const bool positive[3] = {rays[0].direction.x > 0.0f, rays[0].direction.y > 0.0f, rays[0].direction.z > 0.0f};
+        const F relative = simd::splat<F>(KdTree::relative_slack<float>());
+        const KdNode* nodes = tree.nodes().data();
+        const std::uint32_t* all_refs = tree.refs().data();
+        const Mesh& mesh = tree.mesh();
+        const TriangleVertices* corners = mesh.size() ? &mesh.corners(0) : nullptr;
+        struct Todo { std::uint32_t node; M lanes[G]; F t0[G], t1[G]; };
+        Todo todo[KdTree::max_supported_depth + 1];
+        int todo_size = 0;
+        std::uint32_t node_index = 0;
+        for (;;) {
+            // A lane whose hit is closer than this node's entry skips it (kdtree.hpp says why);
+            // for an any-hit query, a lane that hit anything is done.
+            M active[G];
+            for (int g = 0; g < G; ++g)
+                active[g] = AnyHit ? lanes[g] & ~found[g] : lanes[g] & ~(found[g] & (closest[g] < t0[g]));
+            const KdNode node = nodes[node_index];
+            if (simd::any(active)) {
+                if (!node.is_leaf()) {
+                    const int axis = node.split_axis();
+                    const F split = simd::splat<F>(node.split_position());
+                    const std::uint32_t below = node_index + 1, above = node.above_child();
+                    const std::uint32_t first = positive[axis] ? below : above;
+                    const std::uint32_t second = positive[axis] ? above : below;
+                    F t_plane[G], slack[G];
+                    M need_first[G], need_second[G];
+                    for (int g = 0; g < G; ++g) {
+                        t_plane[g] = (split - origin[axis][g]) * inverse[axis][g];
+                        slack[g] = relative * simd::abs(t_plane[g]) + error[axis][g];
+                        // The ray reaches the plane after leaving the node: first child only; it
+                        // reached the plane before entering the node: second child only.
+                        need_first[g] = active[g] & ~(t_plane[g] < t0[g] - slack[g]);
+                        need_second[g] = active[g] & ~(t_plane[g] > t1[g] + slack[g]);
+                    }
+                    if (!simd::any(need_second)) {
+                        node_index = first;
+                        for (int g = 0; g < G; ++g) lanes[g] = active[g];
+                    } else if (!simd::any(need_first)) {
+                        node_index = second;
+                        for (int g = 0; g < G; ++g) lanes[g] = active[g];
+                    } else {
+                        Todo& later = todo[todo_size++];
+                        later.node = second;
+                        for (int g = 0; g < G; ++g) {
+                            later.lanes[g] = need_second[g];
+                            later.t0[g] = simd::max(t0[g], t_plane[g] - slack[g]);
+                            later.t1[g] = t1[g];
+                            lanes[g] = need_first[g];
+                            t1[g] = simd::min(t1[g], t_plane[g] + slack[g]);
+                        }
+                        node_index = first;
+                    }
+                    continue;
+                }
+                const std::uint32_t count = node.ref_count();
+                const std::uint32_t* refs = all_refs + node.first_ref();
+                for (std::uint32_t i = 0; i < count; ++i) {
+                    const std::uint32_t tri = refs[i];
+                    const SplatTriangle<W> corner = splat_triangle<W>(corners[tri], shear.kx, shear.ky, shear.kz);
+                    for (int g = 0; g < G; ++g) {
+                        if (G > 1 && !simd::any(active[g])) continue;
+                        F t, u, v;
+                        M hit = intersect_watertight_lanes(shear, g, corner, active[g], tmin[g], closest[g], t, u, v);
+                        if (!simd::any(hit)) continue;
+                        if (mesh.sliver(tri)) {
+                            for (int k = 0; k < W; ++k) {
+                                const Ray& ray = rays[W * g + k];
+                                if (hit[k] && !hit_within_bounds(corners[tri], ray.origin, ray.direction, t[k]))
+                                    hit[k] = 0;
+                            }
+                        }
+                        if (AnyHit) {
+                            found[g] |= hit;
+                            active[g] &= ~hit;
+                            continue;
+                        }
+                        const M index = simd::splat<M>(std::int32_t(tri));
+                        const M better =
+                            hit & (~found[g] | (t < closest[g]) | ((t == closest[g]) & (index < best_triangle[g])));
+                        closest[g] = simd::select(better, t, closest[g]);
+                        best_u[g] = simd::select(better, u, best_u[g]);
+                        best_v[g] = simd::select(better, v, best_v[g]);
+                        best_triangle[g] = simd::select_mask(better, index, best_triangle[g]);
+                        found[g] |= better;
+                    }
+                    if (AnyHit && simd::bits(found) == entered) return entered;
+                }
+            }
+            if (todo_size == 0) break;
+            const Todo& next = todo[--todo_size];
+            node_index = next.node;
+            for (int g = 0; g < G; ++g) {
+                lanes[g] = next.lanes[g];
+                t0[g] = next.t0[g];
+                t1[g] = next.t1[g];
+            }
+        }
+    }
+    if (AnyHit) return simd::bits(found);
+    alignas(64) float s_t[N], s_u[N], s_v[N];
+    alignas(64) std::int32_t s_triangle[N];
+    for (int g = 0; g < G; ++g) {
+        simd::store(s_t + W * g, closest[g]);
+        simd::store(s_u + W * g, best_u[g]);
+        simd::store(s_v + W * g, best_v[g]);
+        simd::store(s_triangle + W * g, best_triangle[g]);
+    }
+    for (int i = 0; i < N; ++i) {
+        if (s_triangle[i] < 0) continue;
+        hits[i].t = s_t[i];
+        hits[i].u = s_u[i];
+        hits[i].v = s_v[i];
+        hits[i].triangle = s_triangle[i];
+    }
+    return simd::bits(found);
+}
+
+// Closest hits (AnyHit false) or occlusion (AnyHit true) of W*G rays as one packet; false when
+// they cannot share one (nothing written then).
+template <int W, int G, bool AnyHit>
+KDCAST_SIMD_INLINE bool trace_packet(const KdTree& tree, const Ray* rays, Hit* hits, bool* occluded) {
+    PacketShear<W, G> shear;
+    if (!packet_shear(rays, shear)) return false;
+    const int lanes = traverse_packet<W, G, AnyHit>(tree, rays, shear, hits);
+    if (AnyHit)
+        for (int i = 0; i < W * G; ++i) occluded[i] = (lanes >> i) & 1;
+    return true;
+}
+
+}  // namespace KDCAST_PACKET_ISA
+}  // namespace kdcast
