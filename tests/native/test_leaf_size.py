@@ -42,8 +42,10 @@ def subtree_triangles(tree):
     return sets
 
 
-# goal_scene(10000) as bench_core measured it before leaf_size existed (README: 36,353 nodes).
-GOAL_10K_NODES = 36353
+# goal_scene(10000) as the SAH alone builds it: 36,353 nodes before leaf_size existed (README), and
+# 36,977 since the root voxel is the scene's box grown by a sliver (sweep_builder.cpp, root_voxel),
+# which lets the SAH cut off the empty space above the floor.
+GOAL_10K_NODES = 36977
 
 
 def test_default_leaf_size_builds_the_same_tree_as_before():

@@ -201,3 +201,29 @@ def test_max_depth_is_respected_on_degenerate_input(max_depth):
     check_leaf_membership(mesh, tree, True)
     if max_depth == 0:
         assert tree.stats["nodes"] == 1 and tree.stats["references"] == 200
+
+
+@pytest.mark.parametrize("axis, side", [(2, 0), (2, 1), (0, 0), (1, 1)])
+def test_geometry_in_a_face_of_the_scene_box_gets_its_own_thin_leaves(axis, side):
+    # A floor (or wall, or ceiling) lying in a face of the scene's bounding box, with a sphere
+    # floating beside it. The root voxel is the box grown by a sliver, so the floor's plane is a
+    # split candidate strictly inside it, and the SAH cuts the empty space above the floor off:
+    # every leaf holding floor triangles is thin across the floor. Without that, the floor's
+    # triangles sit in tall leaves that every ray through the empty space above has to test.
+    floor = geometry.grid_patch(24, (-6.0, -6.0, 0.0), (12.0, 0.0, 0.0), (0.0, 12.0, 0.0))
+    sphere = geometry.uv_sphere(24, 12, 1.0, (0.0, 0.0, 2.0))
+    v, t = geometry.combine(floor, sphere)
+    v = np.asarray(v, np.float64)
+    if side == 1:
+        v[:, 2] = 3.0 - v[:, 2]  # the floor becomes a ceiling
+    v[:, [2, axis]] = v[:, [axis, 2]]
+    tree = kdcast.KdTree(v.astype(np.float32), t)
+    lower, upper, _ = (np.asarray(a, np.float64) for a in tree.boxes())
+    mesh_lower, mesh_upper = v.min(axis=0), v.max(axis=0)
+    assert np.all(lower[0] < mesh_lower) and np.all(upper[0] > mesh_upper)
+    n_floor = len(floor[1])
+    thickness = []
+    for node, tris in enumerate(tree.leaf_triangles()):
+        if tris is not None and np.any(np.asarray(tris) < n_floor):
+            thickness.append(upper[node, axis] - lower[node, axis])
+    assert thickness and max(thickness) < 1e-3 * (mesh_upper[axis] - mesh_lower[axis])

@@ -15,6 +15,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <stdexcept>
 #include <thread>
@@ -595,9 +596,19 @@ std::vector<Ref> root_references(const Mesh& mesh) {
     return refs;
 }
 
+// The root voxel: the triangles' box grown by a sliver on every side. Geometry lying in a face of
+// that box (a ground plane, the walls of a room) then lies strictly inside the voxel, where its
+// planar events are split candidates, and the SAH can cut off the empty space above a floor
+// instead of carrying the floor's triangles in every tall leaf over it.
 BBox3f root_voxel(const std::vector<Ref>& refs) {
     BBox3f b;
     for (const Ref& r : refs) b.extend(r.box);
+    const float pad = 1e-5f * max_component(b.upper - b.lower);
+    for (int a = 0; a < 3; ++a) {
+        // At least one float step, so the growth survives rounding far from the origin.
+        b.lower[a] = std::min(b.lower[a] - pad, std::nextafter(b.lower[a], -std::numeric_limits<float>::infinity()));
+        b.upper[a] = std::max(b.upper[a] + pad, std::nextafter(b.upper[a], std::numeric_limits<float>::infinity()));
+    }
     return b;
 }
 
