@@ -42,7 +42,8 @@ TARGETS = {
 def machine_info():
     info = {"platform": platform.platform(), "python": platform.python_version(), "numpy": np.__version__,
             "load_average_at_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
-            "kdcast": getattr(kdcast, "__version__", "?"), "hardware_threads": kdcast.hardware_threads()}
+            "kdcast": getattr(kdcast, "__version__", "?"), "hardware_threads": kdcast.hardware_threads(),
+            "simd_level": kdcast.simd_level(), "simd_levels": kdcast.simd_levels()}
     try:
         lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
         fields = dict(line.split(":", 1) for line in lscpu.splitlines() if ":" in line)
@@ -229,7 +230,8 @@ def main(argv=None):
 
     info = machine_info()
     info["date"] = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    print(f"kdcast {info['kdcast']} on {info['cpu_model']} ({info['cpus']} CPUs), {info['date']}")
+    print(f"kdcast {info['kdcast']} on {info['cpu_model']} ({info['cpus']} CPUs), {info['date']}, "
+          f"ray-packet kernel {info['simd_level']}")
     records = [run_scene(name, make, camera, args) for name, make, camera in scenes(sizes, args.quick)]
     info["load_average_at_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
     targets = check_targets(records) if not args.build_only else []

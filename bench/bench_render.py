@@ -122,6 +122,7 @@ def camera_matrices():
 def machine_info():
     info = {"platform": platform.platform(), "python": platform.python_version(), "numpy": np.__version__,
             "kdcast": getattr(kdcast, "__version__", "?"), "hardware_threads": kdcast.hardware_threads(),
+            "simd_level": kdcast.simd_level(),
             "cpu_model": "?", "load_average_at_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
             "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}
     try:
@@ -264,7 +265,8 @@ def fmt_cell(r):
 
 def print_table(records, targets, info):
     print()
-    print(f"kdcast render benchmark, {info['date']}, {info['cpu_model']}, {info['hardware_threads']} hardware threads")
+    print(f"kdcast render benchmark, {info['date']}, {info['cpu_model']}, {info['hardware_threads']} hardware threads, "
+          f"ray-packet kernel {info['simd_level']}")
     print("FPS = 1 / frame seconds (best of the runs); brute force skipped where predicted too slow;")
     print("'tree.intersect only' is the same primary rays through KdTree.intersect, without shading;")
     print("(cpu) = 1 / process CPU seconds of the 1-thread frame: less sensitive to other jobs on the machine")
