@@ -182,6 +182,11 @@ inline BBox3d clip_triangle_to_box(const TriangleVertices& tri, const BBox3d& bo
             const double plane = side == 0 ? box.lower[axis] : box.upper[axis];
             // inside(p): p[axis] >= plane for the lower face, <= plane for the upper one.
             auto dist = [&](const Vec3d& p) { return side == 0 ? p[axis] - plane : plane - p[axis]; };
+            // A polygon wholly inside this plane comes out of the pass unchanged (every vertex
+            // kept, in order, none added): skip the pass. Most planes of a node's box are so.
+            bool all_inside = true;
+            for (int i = 0; i < n && all_inside; ++i) all_inside = dist(in[i]) >= 0.0;
+            if (all_inside) continue;
             int m = 0;
             for (int i = 0; i < n; ++i) {
                 const Vec3d& p = in[i];

@@ -19,6 +19,7 @@
 #include <memory>
 #include <stdexcept>
 #include <thread>
+#include <utility>
 
 #include "kdcast/thread_pool.hpp"
 #include "kdcast/triangle.hpp"
@@ -51,7 +52,8 @@ inline std::uint32_t order_bits(float f) {
     f += 0.0f;  // -0 and +0 are one plane: map -0 to +0 so their events group together
     std::uint32_t u;
     std::memcpy(&u, &f, sizeof u);
-    return (u & 0x80000000u) ? ~u : (u | 0x80000000u);
+    // Negative: flip every bit; positive: set the sign bit (a mask, not a branch).
+    return u ^ (std::uint32_t(std::int32_t(u) >> 31) | 0x80000000u);
 }
 inline float from_order_bits(std::uint32_t u) {
     u = (u & 0x80000000u) ? (u & 0x7fffffffu) : ~u;
@@ -62,6 +64,22 @@ inline float from_order_bits(std::uint32_t u) {
 inline EventKey make_key(float position, EventType type, std::uint32_t ref) {
     return (EventKey(order_bits(position)) << 32) | (EventKey(type) << ref_index_bits) | ref;
 }
+// Event lists are refilled for every node: an allocator that leaves new elements uninitialised
+// lets gather size the list once and write through a pointer, without zeroing it first.
+template <class T>
+struct UninitializedAllocator : std::allocator<T> {
+    template <class U>
+    struct rebind { using other = UninitializedAllocator<U>; };
+    UninitializedAllocator() = default;
+    template <class U>
+    UninitializedAllocator(const UninitializedAllocator<U>&) {}
+    template <class U>
+    void construct(U* p) noexcept { ::new (static_cast<void*>(p)) U; }
+    template <class U, class... Args>
+    void construct(U* p, Args&&... args) { ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...); }
+};
+using EventList = std::vector<EventKey, UninitializedAllocator<EventKey>>;
+
 inline float key_position(EventKey k) { return from_order_bits(std::uint32_t(k >> 32)); }
 inline EventType key_type(EventKey k) { return EventType((std::uint32_t(k) >> ref_index_bits) & 3u); }
 inline std::uint32_t key_ref(EventKey k) { return std::uint32_t(k) & ref_index_mask; }
@@ -93,59 +111,89 @@ inline double surface_area(const BBox3f& b) {
 KDCAST_STEP_BEGIN(gather)
 // Step 1. One planar event where the clipped bounds have no extent along `axis`, else a start
 // and an end event. The bounds were clipped to this node's voxel when the reference was made.
-inline void append_events(const BBox3f& box, int axis, std::uint32_t ref, std::vector<EventKey>& events) {
-    const float lo = box.lower[axis], hi = box.upper[axis];
+// Writes at `out` and returns the end; `axis` is a template argument so the loop reads the
+// coordinate directly instead of through a run-time index.
+template <int axis>
+inline EventKey* append_events(const BBox3f& box, std::uint32_t ref, EventKey* out) {
+    const float lo = axis == 0 ? box.lower.x : axis == 1 ? box.lower.y : box.lower.z;
+    const float hi = axis == 0 ? box.upper.x : axis == 1 ? box.upper.y : box.upper.z;
     if (lo == hi) {
-        events.push_back(make_key(lo, EventType::planar, ref));
+        *out++ = make_key(lo, EventType::planar, ref);
     } else {
-        events.push_back(make_key(lo, EventType::start, ref));
-        events.push_back(make_key(hi, EventType::end, ref));
+        *out++ = make_key(lo, EventType::start, ref);
+        *out++ = make_key(hi, EventType::end, ref);
     }
+    return out;
 }
 
-void gather_events(const std::vector<Ref>& refs, int axis, std::vector<EventKey>& events) {
-    events.clear();
-    events.reserve(2 * refs.size());
-    for (std::uint32_t i = 0; i < refs.size(); ++i) append_events(refs[i].box, axis, i, events);
+// The events of refs[i] for each i in `which` (all references when `which` is null), numbered i.
+template <int axis>
+void gather_axis(const std::vector<Ref>& refs, const std::vector<std::uint32_t>* which, EventList& events) {
+    const std::size_t n = which ? which->size() : refs.size();
+    events.resize(2 * n);  // the most there can be; no zero fill (EventList)
+    EventKey* out = events.data();
+    if (which) {
+        for (const std::uint32_t i : *which) out = append_events<axis>(refs[i].box, i, out);
+    } else {
+        for (std::uint32_t i = 0; i < n; ++i) out = append_events<axis>(refs[i].box, i, out);
+    }
+    events.resize(std::size_t(out - events.data()));
+}
+
+void gather_events(const std::vector<Ref>& refs, int axis, EventList& events,
+                   const std::vector<std::uint32_t>* which = nullptr) {
+    if (axis == 0) gather_axis<0>(refs, which, events);
+    else if (axis == 1) gather_axis<1>(refs, which, events);
+    else gather_axis<2>(refs, which, events);
 }
 KDCAST_STEP_END(gather)
 
 // ---------------------------------------------------------------------------------------------
 KDCAST_STEP_BEGIN(sort)
 // Step 2. By position, then type (end < planar < start): the packed key orders exactly so.
-// Large lists use a stable LSD radix sort on the position and type bits only: gather emits each
-// reference's events in reference order, so stability yields the same order as sorting the whole
-// key, at a fraction of the cost of a comparison sort.
-void sort_events(std::vector<EventKey>& events, std::vector<EventKey>& scratch) {
-    constexpr std::size_t radix_threshold = 2048;
-    if (events.size() < radix_threshold) {
-        std::sort(events.begin(), events.end());
-        return;
-    }
-    // Bits 30..63 carry position and type: three passes of 11, 11 and 12 bits. One read counts
-    // all three digits; a digit that every key shares (the sign and exponent bits, in a small
-    // voxel) needs no pass.
-    constexpr int shifts[3] = {30, 41, 52};
-    constexpr EventKey masks[3] = {(1u << 11) - 1, (1u << 11) - 1, (1u << 12) - 1};
+// All but the shortest lists use a stable LSD radix sort on the position and type bits only:
+// gather emits each reference's events in reference order, so stability yields the same order as
+// sorting the whole key, at a fraction of the cost of a comparison sort.
+// One stable LSD radix pass per digit of `width` bits at each of `shifts` (together bits 30..63:
+// position and type); one read counts every digit, and a digit every key shares (the sign and
+// exponent bits, in a small voxel) needs no pass.
+template <int width, std::size_t digits>
+void radix_sort(EventList& events, EventList& scratch, const int (&shifts)[digits]) {
+    constexpr EventKey mask = (EventKey(1) << width) - 1;
     const std::size_t n = events.size();
-    std::vector<std::uint32_t> counts(std::size_t(3) << 12, 0u);
-    std::uint32_t* count[3] = {counts.data(), counts.data() + (1 << 12), counts.data() + (2 << 12)};
+    std::vector<std::uint32_t> table(digits << width, 0u);
+    std::uint32_t* count[digits];
+    for (std::size_t d = 0; d < digits; ++d) count[d] = table.data() + (d << width);
     for (const EventKey e : events)
-        for (int pass = 0; pass < 3; ++pass) ++count[pass][(e >> shifts[pass]) & masks[pass]];
+        for (std::size_t d = 0; d < digits; ++d) ++count[d][(e >> shifts[d]) & mask];
     scratch.resize(n);
     EventKey* src = events.data();
     EventKey* dst = scratch.data();
-    for (int pass = 0; pass < 3; ++pass) {
-        const int shift = shifts[pass];
-        const EventKey mask = masks[pass];
-        std::uint32_t* c = count[pass];
+    for (std::size_t d = 0; d < digits; ++d) {
+        const int shift = shifts[d];
+        std::uint32_t* c = count[d];
         if (c[(src[0] >> shift) & mask] == n) continue;
         std::uint32_t sum = 0;
-        for (EventKey d = 0; d <= mask; ++d) { const std::uint32_t k = c[d]; c[d] = sum; sum += k; }
+        for (EventKey v = 0; v <= mask; ++v) { const std::uint32_t k = c[v]; c[v] = sum; sum += k; }
         for (std::size_t i = 0; i < n; ++i) dst[c[(src[i] >> shift) & mask]++] = src[i];
         std::swap(src, dst);
     }
     if (src != events.data()) std::copy(src, src + n, events.data());
+}
+
+void sort_events(EventList& events, EventList& scratch) {
+    const std::size_t n = events.size();
+    if (n < 96) {
+        std::sort(events.begin(), events.end());
+    } else if (n < 2048) {
+        // 256-entry tables: cheap to clear and to sum for a small node (2-4x std::sort's speed there).
+        constexpr int shifts[5] = {30, 38, 46, 54, 62};
+        radix_sort<8>(events, scratch, shifts);
+    } else {
+        // Fewer, wider digits for the big lists.
+        constexpr int shifts[3] = {30, 41, 52};
+        radix_sort<12>(events, scratch, shifts);
+    }
 }
 KDCAST_STEP_END(sort)
 
@@ -155,11 +203,17 @@ KDCAST_STEP_BEGIN(group)
 // Returns the index of the first event of the next position.
 std::size_t group_events(const EventKey* events, std::size_t n_events, std::size_t i, EventGroup& group) {
     const std::uint32_t plane_bits = std::uint32_t(events[i] >> 32);
-    // Counted by type as an index, not a branch: starts and ends alternate unpredictably.
-    std::uint32_t count[4] = {0, 0, 0, 0};
-    for (; i < n_events && std::uint32_t(events[i] >> 32) == plane_bits; ++i) ++count[std::size_t(key_type(events[i]))];
-    group = EventGroup{key_position(events[i - 1]), count[std::size_t(EventType::end)],
-                       count[std::size_t(EventType::planar)], count[std::size_t(EventType::start)]};
+    // Counted by comparisons, not branches (starts and ends alternate unpredictably), and in
+    // registers: a count array in memory makes each event wait for the previous one's store.
+    std::uint32_t ends = 0, planars = 0, starts = 0;
+    do {  // events[i] is at the plane: most planes hold one event, counted before any compare
+        const EventType type = key_type(events[i]);
+        ends += type == EventType::end;
+        planars += type == EventType::planar;
+        starts += type == EventType::start;
+        ++i;
+    } while (i < n_events && std::uint32_t(events[i] >> 32) == plane_bits);
+    group = EventGroup{key_position(events[i - 1]), ends, planars, starts};
     return i;
 }
 KDCAST_STEP_END(group)
@@ -176,7 +230,8 @@ void sweep_axis(const EventKey* events, std::size_t n_events, std::size_t n_refs
     const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
     const double e1 = double(voxel.upper[a1]) - voxel.lower[a1], e2 = double(voxel.upper[a2]) - voxel.lower[a2];
     const double cross_area = e1 * e2, perimeter = e1 + e2;
-    const double lo = voxel.lower[axis], hi = voxel.upper[axis];
+    const float lower = voxel.lower[axis], upper = voxel.upper[axis];  // read once, not per group
+    const double lo = lower, hi = upper;
     std::uint32_t n_left = 0, n_right = std::uint32_t(n_refs);
     EventGroup g;
     for (std::size_t i = 0; i < n_events;) {
@@ -184,7 +239,7 @@ void sweep_axis(const EventKey* events, std::size_t n_events, std::size_t n_refs
         if (trace) trace->groups[axis].push_back(g);
         const std::uint32_t n_planar = g.planars;
         n_right -= g.planars + g.ends;
-        if (g.position > voxel.lower[axis] && g.position < voxel.upper[axis]) {
+        if (g.position > lower && g.position < upper) {
             // Both children share the cross-section perpendicular to `axis`.
             const double wl = double(g.position) - lo, wr = hi - double(g.position);
             const double sa_l = 2.0 * (cross_area + wl * perimeter), sa_r = 2.0 * (cross_area + wr * perimeter);
@@ -338,7 +393,7 @@ struct EventBlock {
 };
 
 // Merges the sorted `extra` into the sorted events[0, count) from the back, in place.
-void merge_sorted(EventKey* events, std::size_t& count, const std::vector<EventKey>& extra) {
+void merge_sorted(EventKey* events, std::size_t& count, const EventList& extra) {
     std::size_t i = count, j = extra.size();
     count += extra.size();
     for (std::size_t k = count; j > 0;) {
@@ -364,10 +419,9 @@ void splice_events(const EventKey* parent, std::size_t n, const Destinations& de
 }
 
 void add_clipped_events(const std::vector<Ref>& refs, const std::vector<std::uint32_t>& clipped, int axis,
-                        EventBlock& block, std::vector<EventKey>& extra, std::vector<EventKey>& scratch) {
+                        EventBlock& block, EventList& extra, EventList& scratch) {
     if (clipped.empty()) return;
-    extra.clear();
-    for (const std::uint32_t i : clipped) append_events(refs[i].box, axis, i, extra);
+    gather_events(refs, axis, extra, &clipped);
     sort_events(extra, scratch);  // `clipped` is in reference order, as the radix sort needs
     merge_sorted(block.axis(axis), block.count[axis], extra);
 }
@@ -389,8 +443,8 @@ struct TreeOutput {
 
 // Event buffers one thread reuses from node to node (one set per axis, for parallel sweeps).
 struct Scratch {
-    std::vector<EventKey> events[3];
-    std::vector<EventKey> sort_buffer[3];
+    EventList events[3];
+    EventList sort_buffer[3];
     Destinations destinations;
 };
 
@@ -418,7 +472,7 @@ public:
     void sort_root_events(NodeRefs& root, Scratch& scratch) {
         root.events.allocate(root.refs.size());
         for_each_axis(root.refs.size(), [&](int axis) {
-            std::vector<EventKey>& events = scratch.events[axis];
+            EventList& events = scratch.events[axis];
             gather_events(root.refs, axis, events);
             sort_events(events, scratch.sort_buffer[axis]);
             std::copy(events.begin(), events.end(), root.events.axis(axis));
