@@ -25,6 +25,7 @@ def main(zip_path):
     bpy.ops.kdcast.build_tree()
     result = {"module": module.__file__, "native": module.native.load().__file__,
               "nodes": module.session.state().stats.get("nodes"),
+              "triangles": module.session.state().stats.get("triangles"),
               "registered": hasattr(bpy.types.Scene, "kdcast")}
     addon_utils.disable(module_name)
     result["registered_after_disable"] = hasattr(bpy.types.Scene, "kdcast")

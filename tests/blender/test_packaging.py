@@ -95,5 +95,6 @@ def test_zip_installs_and_enables_in_a_fresh_blender(addon, tmp_path):
     result = json.loads(lines[0][len("INSTALL_RESULT "):])
     assert result["module"].startswith(str(tmp_path))  # the installed copy, not the checkout
     assert result["native"].startswith(str(tmp_path))  # with its bundled native module
-    assert result["nodes"] == 1 and result["registered"]
+    # A tree over the factory scene's cube (12 triangles); its node count is the SAH's business.
+    assert result["triangles"] == 12 and result["nodes"] >= 1 and result["registered"]
     assert not result["registered_after_disable"]
