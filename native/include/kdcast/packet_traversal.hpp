@@ -2,7 +2,7 @@
 // Sixteen rays (a 4x4 block of pixels, or sixteen consecutive rays of a batch) share one walk
 // through the kd-tree when they agree on every direction sign and on the watertight test's axis
 // order; otherwise each four of them tries a four-ray packet, and what still cannot share one is
-// traced alone. Every path returns bit for bit the single-ray hits (packet_kernel.hpp says why).
+// traced alone. Every path returns bit for bit the single-ray hits (src/core/packet_kernel.inl says why).
 //
 // The kernel is compiled for several instruction sets and picked at run time (packet_kernels.cpp):
 // "avx512" (one group of 16 lanes), "avx2" (two groups of 8) and "sse" (four groups of 4) on x86-64,
