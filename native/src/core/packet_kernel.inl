@@ -12,7 +12,8 @@
 // makes a lane compute bit for bit what the single-ray code computes, whatever the width.
 //
 // packet_kernels.cpp includes this file once per instruction set, each time into its own namespace
-// (KDCAST_PACKET_ISA) and under that instruction set's target pragma: the vector code is then
+// (KDCAST_PACKET_ISA), with its lane layout (KDCAST_PACKET_LANES x KDCAST_PACKET_GROUPS) and under
+// that instruction set's target pragma: the vector code is then
 // compiled for it from the start, and no copy built for a wider instruction set can be merged
 // with, or reached from, the code that runs everywhere. Hence no include guard.
 
@@ -399,5 +400,21 @@ KDCAST_SIMD_INLINE bool trace_packet(const KdTree& tree, const Ray* rays, Hit* h
     return true;
 }
 
+// This copy's entry points: packet_size rays as KDCAST_PACKET_GROUPS groups of
+// KDCAST_PACKET_LANES lanes (the layout that suits its instruction set), chosen by the dispatch in
+// packet_kernels.cpp.
+bool closest(const KdTree& tree, const Ray* rays, Hit* hits) {
+    return trace_packet<KDCAST_PACKET_LANES, KDCAST_PACKET_GROUPS, false>(tree, rays, hits, nullptr);
+}
+bool any_hit(const KdTree& tree, const Ray* rays, bool* occluded) {
+    return trace_packet<KDCAST_PACKET_LANES, KDCAST_PACKET_GROUPS, true>(tree, rays, nullptr, occluded);
+}
+
 }  // namespace KDCAST_PACKET_ISA
 }  // namespace kdcast
+
+// The parameters belong to this inclusion only; the next copy defines its own.
+#undef KDCAST_PACKET_ISA
+#undef KDCAST_PACKET_LANES
+#undef KDCAST_PACKET_GROUPS
+#undef KDCAST_PACKET_X86_WIDTH

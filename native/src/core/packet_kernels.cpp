@@ -32,9 +32,9 @@
 #define KDCAST_PACKET_X86_WIDTH 4
 #endif
 #define KDCAST_PACKET_ISA packet_base
+#define KDCAST_PACKET_LANES 4
+#define KDCAST_PACKET_GROUPS 4
 #include "packet_kernel.inl"
-#undef KDCAST_PACKET_ISA
-#undef KDCAST_PACKET_X86_WIDTH
 #endif
 
 #if KDCAST_SIMD_X86
@@ -46,15 +46,9 @@
 #endif
 #define KDCAST_PACKET_X86_WIDTH 8
 #define KDCAST_PACKET_ISA packet_avx2
+#define KDCAST_PACKET_LANES 8
+#define KDCAST_PACKET_GROUPS 2
 #include "packet_kernel.inl"
-#undef KDCAST_PACKET_ISA
-#undef KDCAST_PACKET_X86_WIDTH
-namespace kdcast::packet_avx2 {
-bool closest(const KdTree& tree, const Ray* rays, Hit* hits) { return trace_packet<8, 2, false>(tree, rays, hits, nullptr); }
-bool any_hit(const KdTree& tree, const Ray* rays, bool* occluded) {
-    return trace_packet<8, 2, true>(tree, rays, nullptr, occluded);
-}
-}  // namespace kdcast::packet_avx2
 #if defined(__clang__)
 #pragma clang attribute pop
 #else
@@ -69,17 +63,9 @@ bool any_hit(const KdTree& tree, const Ray* rays, bool* occluded) {
 #endif
 #define KDCAST_PACKET_X86_WIDTH 16
 #define KDCAST_PACKET_ISA packet_avx512
+#define KDCAST_PACKET_LANES 16
+#define KDCAST_PACKET_GROUPS 1
 #include "packet_kernel.inl"
-#undef KDCAST_PACKET_ISA
-#undef KDCAST_PACKET_X86_WIDTH
-namespace kdcast::packet_avx512 {
-bool closest(const KdTree& tree, const Ray* rays, Hit* hits) {
-    return trace_packet<16, 1, false>(tree, rays, hits, nullptr);
-}
-bool any_hit(const KdTree& tree, const Ray* rays, bool* occluded) {
-    return trace_packet<16, 1, true>(tree, rays, nullptr, occluded);
-}
-}  // namespace kdcast::packet_avx512
 #if defined(__clang__)
 #pragma clang attribute pop
 #else
@@ -109,12 +95,6 @@ bool closest4(const KdTree& tree, const Ray* rays, Hit* hits) {
 bool any_hit4(const KdTree& tree, const Ray* rays, bool* occluded) {
     return packet_base::trace_packet<4, 1, true>(tree, rays, nullptr, occluded);
 }
-bool closest_base(const KdTree& tree, const Ray* rays, Hit* hits) {
-    return packet_base::trace_packet<4, 4, false>(tree, rays, hits, nullptr);
-}
-bool any_hit_base(const KdTree& tree, const Ray* rays, bool* occluded) {
-    return packet_base::trace_packet<4, 4, true>(tree, rays, nullptr, occluded);
-}
 #endif
 #if KDCAST_SIMD_X86
 bool has_avx2() { return __builtin_cpu_supports("avx2"); }
@@ -126,9 +106,9 @@ const Kernel kernels[] = {
 #if KDCAST_SIMD_X86
     {"avx512", has_avx512, packet_avx512::closest, packet_avx512::any_hit},
     {"avx2", has_avx2, packet_avx2::closest, packet_avx2::any_hit},
-    {"sse", always, closest_base, any_hit_base},
+    {"sse", always, packet_base::closest, packet_base::any_hit},
 #elif KDCAST_HAVE_SIMD
-    {"generic", always, closest_base, any_hit_base},
+    {"generic", always, packet_base::closest, packet_base::any_hit},
 #else
     {"scalar", always, [](const KdTree&, const Ray*, Hit*) { return false; },
      [](const KdTree&, const Ray*, bool*) { return false; }},
