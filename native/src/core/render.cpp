@@ -171,56 +171,55 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
     std::atomic<long long> pixels_done{0};
     std::atomic<bool> cancelled{false};
 
+    // One block of at most 4 x 4 pixels at (bx, by): its primary rays as one packet, then the
+    // shadow rays of its hits as another (rays from neighbouring points to one light are as
+    // coherent as the primary rays), then the colours.
+    static_assert(packet_size == 16, "a block of 4 x 4 pixels is one packet");
+    auto render_block = [&](int bx, int by, int bw, int bh) {
+        const int n = bw * bh;
+        RayT<Real> rays[packet_size];
+        HitT<Real> hits[packet_size];
+        for (int j = 0; j < bh; ++j)
+            for (int i = 0; i < bw; ++i) rays[j * bw + i] = camera.primary_ray<Real>(bx + i, by + j);
+        intersect_rays<Test>(accel, rays, std::size_t(n), hits);
+
+        typename Shader::Surface surfaces[packet_size];
+        RayT<Real> shadow_rays[packet_size];
+        int shadow_pixel[packet_size];
+        bool dark[packet_size] = {};
+        int shadow_count = 0;
+        for (int k = 0; k < n; ++k) {
+            if (!hits[k].found()) continue;
+            surfaces[k] = shader.prepare(rays[k], hits[k]);
+            if (!surfaces[k].wants_shadow_ray) continue;
+            shadow_pixel[shadow_count] = k;
+            shadow_rays[shadow_count++] = surfaces[k].shadow_ray;
+        }
+        if (shadow_count > 0) {
+            bool occluded[packet_size];
+            occluded_rays<Test>(accel, shadow_rays, std::size_t(shadow_count), occluded);
+            for (int i = 0; i < shadow_count; ++i) dark[shadow_pixel[i]] = occluded[i];
+        }
+
+        for (int k = 0; k < n; ++k) {
+            const std::size_t x = std::size_t(bx + k % bw), y = std::size_t(by + k / bw);
+            float* px = image.pixels + (y * std::size_t(image.width) + x) * 3;
+            if (hits[k].found()) {
+                const Vec3d c = shader.finish(surfaces[k], dark[k]);
+                px[0] = float(c.x); px[1] = float(c.y); px[2] = float(c.z);
+            } else {
+                px[0] = px[1] = px[2] = settings.background;
+            }
+        }
+    };
+
     auto render_tile_range = [&](std::size_t begin, std::size_t end) {
         for (std::size_t t = begin; t < end; ++t) {
             if (cancelled.load(std::memory_order_relaxed)) return;
             const int x0 = region.x0 + int(t % tiles_x) * tile, y0 = region.y0 + int(t / tiles_x) * tile;
             const int x1 = std::min(x0 + tile, region.x1), y1 = std::min(y0 + tile, region.y1);
-            // Primary rays in blocks of 4 x 4 pixels: a full block is one packet.
-            static_assert(packet_size == 16, "a block of 4 x 4 pixels is one packet");
-            for (int by = y0; by < y1; by += 4) {
-                for (int bx = x0; bx < x1; bx += 4) {
-                    const int bw = std::min(4, x1 - bx), bh = std::min(4, y1 - by);
-                    RayT<Real> rays[packet_size];
-                    HitT<Real> hits[packet_size];
-                    for (int j = 0; j < bh; ++j)
-                        for (int i = 0; i < bw; ++i) rays[j * bw + i] = camera.primary_ray<Real>(bx + i, by + j);
-                    const int n = bw * bh;
-                    intersect_rays<Test>(accel, rays, std::size_t(n), hits);
-                    // The block's shadow rays, traced together: rays from neighbouring points to
-                    // one light are as coherent as the primary rays.
-                    typename Shader::Surface surfaces[packet_size];
-                    RayT<Real> shadow_rays[packet_size];
-                    int shadow_pixel[packet_size];
-                    bool dark[packet_size] = {};
-                    int shadow_count = 0;
-                    for (int k = 0; k < n; ++k) {
-                        if (!hits[k].found()) continue;
-                        surfaces[k] = shader.prepare(rays[k], hits[k]);
-                        if (!surfaces[k].wants_shadow_ray) continue;
-                        shadow_pixel[shadow_count] = k;
-                        shadow_rays[shadow_count++] = surfaces[k].shadow_ray;
-                    }
-                    if (shadow_count > 0) {
-                        bool occluded[packet_size];
-                        occluded_rays<Test>(accel, shadow_rays, std::size_t(shadow_count), occluded);
-                        for (int i = 0; i < shadow_count; ++i) dark[shadow_pixel[i]] = occluded[i];
-                    }
-                    for (int j = 0; j < bh; ++j) {
-                        float* row = image.pixels + std::size_t(by + j) * std::size_t(image.width) * 3;
-                        for (int i = 0; i < bw; ++i) {
-                            float* px = row + 3 * std::size_t(bx + i);
-                            const int k = j * bw + i;
-                            if (hits[k].found()) {
-                                const Vec3d c = shader.finish(surfaces[k], dark[k]);
-                                px[0] = float(c.x); px[1] = float(c.y); px[2] = float(c.z);
-                            } else {
-                                px[0] = px[1] = px[2] = settings.background;
-                            }
-                        }
-                    }
-                }
-            }
+            for (int by = y0; by < y1; by += 4)
+                for (int bx = x0; bx < x1; bx += 4) render_block(bx, by, std::min(4, x1 - bx), std::min(4, y1 - by));
             pixels_done.fetch_add((long long)(x1 - x0) * (y1 - y0), std::memory_order_relaxed);
         }
     };
