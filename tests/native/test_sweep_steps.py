@@ -288,6 +288,50 @@ def test_every_step_matches_a_python_recomputation(seed, kind, n, traversal_cost
 
 
 # ----------------------------------------------------------------------------------------------
+# The sort step has several paths by list length (a branch-free rank sort up to 128 events where
+# the SIMD level has AVX2, else std::sort; radix sorts of 8- and 12-bit digits beyond): each one,
+# at every SIMD level this CPU has, against Python's sort.
+
+@pytest.fixture
+def each_simd_level():
+    before = kdcast.simd_level()
+    yield kdcast.simd_levels()
+    kdcast.set_simd_level(before)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 7, 8, 9, 16, 31, 47, 48, 49, 63, 64, 65, 100, 700, 1023, 1500])
+def test_sort_orders_the_events_of_every_list_length_at_every_simd_level(n, each_simd_level):
+    rng = np.random.default_rng(n)
+    # Grid and planar triangles share positions, so ties are ordered by type and reference too.
+    mesh = geometry.adversarial_soup(rng, {"grid": n - n // 2 - n // 4, "planar": n // 4, "random": n // 2})
+    corners = geometry.corners_of(mesh)
+    area = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    mesh = geometry.as_mesh(mesh[0], mesh[1][area > 0])
+    corners = corners[area > 0]
+    lower, upper = corners.min(axis=(0, 1)), corners.max(axis=(0, 1))
+    expected = [expected_events(corners, axis) for axis in range(3)]
+    for level in each_simd_level:
+        kdcast.set_simd_level(level)
+        tr = trace(mesh, (lower, upper))
+        for axis in range(3):
+            assert tr["events"][axis] == expected[axis], f"{level}, axis {axis}: sorted events differ"
+
+
+def test_the_tree_is_the_same_at_every_simd_level(each_simd_level):
+    rng = np.random.default_rng(7)
+    mesh = geometry.adversarial_soup(rng, {"grid": 1500, "planar": 500, "random": 2000, "sliver": 200})
+    trees = {}
+    for level in each_simd_level:
+        kdcast.set_simd_level(level)
+        tree = kdcast.KdTree(*mesh, threads=1)
+        stats = {k: v for k, v in tree.stats.items() if k != "build_seconds"}
+        trees[level] = (stats, [a.tobytes() for a in tree.boxes()])
+    first = next(iter(trees.values()))
+    for level, tree in trees.items():
+        assert tree == first, f"the tree built at SIMD level {level} differs"
+
+
+# ----------------------------------------------------------------------------------------------
 # Where the steps live.
 
 STEP_STEMS = {"gather": r"gather", "sort": r"sort", "group": r"group", "sweep": r"sweep", "terminate": r"terminat",

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "kdcast/kdtree.hpp"
+#include "kdcast/simd.hpp"
 
 namespace kdcast {
 
@@ -28,14 +29,6 @@ void occluded_packet(const KdTree& tree, const Ray* rays, bool* occluded);
 // The same for four rays (one group of four lanes), for what is left over.
 void intersect_packet4(const KdTree& tree, const Ray* rays, Hit* hits);
 void occluded_packet4(const KdTree& tree, const Ray* rays, bool* occluded);
-
-// The packet kernels this CPU can run, fastest first; the one in use; and a way to pick another
-// (benchmarks, tests that compare every kernel). set_simd_level throws std::invalid_argument for
-// a name that is unknown or that this CPU cannot run. The environment variable KDCAST_SIMD, read
-// once at the first query, picks the starting kernel the same way.
-std::vector<std::string> simd_levels();
-std::string simd_level();
-void set_simd_level(const std::string& level);
 
 // Closest hits of `count` rays through any accelerator with any test: packets where they exist
 // (the kd-tree with the watertight test), one ray at a time otherwise. Same hits either way.

@@ -379,8 +379,9 @@ void bind_core(py::module_& m) {
     });
     m.def("hardware_threads", &hardware_threads, "Threads used when threads=None.");
     m.def("simd_levels", &simd_levels,
-          "The ray-packet kernels this CPU can run, fastest first ('avx2', 'sse', ... ).");
-    m.def("simd_level", &simd_level, "The ray-packet kernel in use.");
+          "The SIMD levels this CPU can run, fastest first ('avx512', 'avx2', 'sse', ...): which copy of "
+          "the ray-packet kernels runs, and whether the builder sorts short event lists with AVX2.");
+    m.def("simd_level", &simd_level, "The SIMD level in use.");
     m.def(
         "set_simd_level",
         [](const std::string& level) {
@@ -395,7 +396,8 @@ void bind_core(py::module_& m) {
             }
         },
         py::arg("level"),
-        "Picks the ray-packet kernel (for benchmarks and tests); every kernel returns the same hits.");
+        "Picks the SIMD level (for benchmarks and tests); every level returns the same hits and builds "
+        "the same trees.");
 }
 
 }  // namespace kdcast::bindings

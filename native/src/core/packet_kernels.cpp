@@ -80,6 +80,7 @@ namespace {
 struct Kernel {
     const char* name;
     bool (*supported)();
+    bool avx2;  // the level includes AVX2 (rank_sort.cpp asks through simd_level_has_avx2)
     // packet_size rays; false when they cannot share a packet (nothing written then)
     bool (*closest)(const KdTree&, const Ray*, Hit*);
     bool (*any_hit)(const KdTree&, const Ray*, bool*);
@@ -104,13 +105,13 @@ bool has_avx512() { return __builtin_cpu_supports("avx512f"); }
 // Fastest first (measured: README, "Ray packets").
 const Kernel kernels[] = {
 #if KDCAST_SIMD_X86
-    {"avx512", has_avx512, packet_avx512::closest, packet_avx512::any_hit},
-    {"avx2", has_avx2, packet_avx2::closest, packet_avx2::any_hit},
-    {"sse", always, packet_base::closest, packet_base::any_hit},
+    {"avx512", has_avx512, true, packet_avx512::closest, packet_avx512::any_hit},
+    {"avx2", has_avx2, true, packet_avx2::closest, packet_avx2::any_hit},
+    {"sse", always, false, packet_base::closest, packet_base::any_hit},
 #elif KDCAST_HAVE_SIMD
-    {"generic", always, packet_base::closest, packet_base::any_hit},
+    {"generic", always, false, packet_base::closest, packet_base::any_hit},
 #else
-    {"scalar", always, [](const KdTree&, const Ray*, Hit*) { return false; },
+    {"scalar", always, false, [](const KdTree&, const Ray*, Hit*) { return false; },
      [](const KdTree&, const Ray*, bool*) { return false; }},
 #endif
 };
@@ -172,6 +173,8 @@ std::vector<std::string> simd_levels() {
 }
 
 std::string simd_level() { return kernels[current_kernel().load()].name; }
+
+bool simd_level_has_avx2() { return kernels[current_kernel().load(std::memory_order_relaxed)].avx2; }
 
 void set_simd_level(const std::string& level) {
     const int k = find_kernel(level);

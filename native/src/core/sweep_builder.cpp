@@ -23,6 +23,7 @@
 
 #include "kdcast/thread_pool.hpp"
 #include "kdcast/triangle.hpp"
+#include "rank_sort.hpp"
 
 #ifndef KDCAST_SOURCE_PATH
 #define KDCAST_SOURCE_PATH __FILE__
@@ -151,49 +152,72 @@ KDCAST_STEP_END(gather)
 // ---------------------------------------------------------------------------------------------
 KDCAST_STEP_BEGIN(sort)
 // Step 2. By position, then type (end < planar < start): the packed key orders exactly so.
-// All but the shortest lists use a stable LSD radix sort on the position and type bits only:
-// gather emits each reference's events in reference order, so stability yields the same order as
-// sorting the whole key, at a fraction of the cost of a comparison sort.
-// One stable LSD radix pass per digit of `width` bits at each of `shifts` (together bits 30..63:
-// position and type); one read counts every digit, and a digit every key shares (the sign and
-// exponent bits, in a small voxel) needs no pass.
-template <int width, std::size_t digits>
-void radix_sort(EventList& events, EventList& scratch, const int (&shifts)[digits]) {
+// Short lists (at most rank_sort_max events, most of a build's sorts) go to the branch-free rank
+// sort of rank_sort.cpp where the CPU has AVX2, else std::sort. Longer lists use a stable LSD
+// radix sort on the position and type bits only: gather emits each reference's events in
+// reference order, so stability yields the same order as sorting the whole key, at a fraction of
+// the cost of a comparison sort.
+constexpr int sort_shift = ref_index_bits;  // the key's bits above the reference: position, type
+
+// The radix sorts run on (key >> sort_shift) - lo, lo its minimum: the events of a small voxel
+// share their high position bits, so the offsets need fewer digits (about 24 bits deep in a tree,
+// 3 passes of 8), and one read counts just the digits the largest offset (`bits` wide) has.
+template <int width>
+void radix_sort(EventKey* keys, std::size_t n, EventKey* tmp, EventKey lo, int bits) {
     constexpr EventKey mask = (EventKey(1) << width) - 1;
-    const std::size_t n = events.size();
-    std::vector<std::uint32_t> table(digits << width, 0u);
-    std::uint32_t* count[digits];
-    for (std::size_t d = 0; d < digits; ++d) count[d] = table.data() + (d << width);
-    for (const EventKey e : events)
-        for (std::size_t d = 0; d < digits; ++d) ++count[d][(e >> shifts[d]) & mask];
-    scratch.resize(n);
-    EventKey* src = events.data();
-    EventKey* dst = scratch.data();
-    for (std::size_t d = 0; d < digits; ++d) {
-        const int shift = shifts[d];
-        std::uint32_t* c = count[d];
-        if (c[(src[0] >> shift) & mask] == n) continue;
+    constexpr int max_digits = (64 - sort_shift + width - 1) / width;
+    const int digits = (bits + width - 1) / width;
+    std::uint32_t table[max_digits << width];
+    std::fill(table, table + (std::size_t(digits) << width), 0u);
+    for (std::size_t i = 0; i < n; ++i) {
+        const EventKey v = (keys[i] >> sort_shift) - lo;
+        for (int d = 0; d < digits; ++d) ++table[(std::size_t(d) << width) + ((v >> (d * width)) & mask)];
+    }
+    EventKey* src = keys;
+    EventKey* dst = tmp;
+    for (int d = 0; d < digits; ++d) {
+        const int shift = d * width;
+        std::uint32_t* c = table + (std::size_t(d) << width);
         std::uint32_t sum = 0;
         for (EventKey v = 0; v <= mask; ++v) { const std::uint32_t k = c[v]; c[v] = sum; sum += k; }
-        for (std::size_t i = 0; i < n; ++i) dst[c[(src[i] >> shift) & mask]++] = src[i];
+        for (std::size_t i = 0; i < n; ++i) dst[c[(((src[i] >> sort_shift) - lo) >> shift) & mask]++] = src[i];
         std::swap(src, dst);
     }
-    if (src != events.data()) std::copy(src, src + n, events.data());
+    if (src != keys) std::copy(src, src + n, keys);
 }
 
-void sort_events(EventList& events, EventList& scratch) {
-    const std::size_t n = events.size();
-    if (n < 96) {
-        std::sort(events.begin(), events.end());
-    } else if (n < 2048) {
-        // 256-entry tables: cheap to clear and to sum for a small node (2-4x std::sort's speed there).
-        constexpr int shifts[5] = {30, 38, 46, 54, 62};
-        radix_sort<8>(events, scratch, shifts);
-    } else {
-        // Fewer, wider digits for the big lists.
-        constexpr int shifts[3] = {30, 41, 52};
-        radix_sort<12>(events, scratch, shifts);
+// Sorts keys[0, n), with tmp[0, n) to work in. `rank`: rank_sort_kernel(), null where the CPU
+// (or the chosen SIMD level) has no AVX2.
+void sort_range(EventKey* keys, std::size_t n, EventKey* tmp, RankSort rank) {
+    if (n <= rank_sort_max && rank) {
+        // Keys are distinct (each carries its reference), as the rank sort needs.
+        EventKey flipped[rank_sort_scratch(rank_sort_max)];
+        rank(keys, n, keys, flipped);
+        return;
     }
+    if (n < 96) {
+        std::sort(keys, keys + n);
+        return;
+    }
+    EventKey lo = ~EventKey(0), hi = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const EventKey v = keys[i] >> sort_shift;
+        lo = v < lo ? v : lo;
+        hi = v > hi ? v : hi;
+    }
+    if (lo == hi) return;  // one position and type: already in order (stable)
+    int bits = 0;
+    for (EventKey range = hi - lo; range != 0; range >>= 1) ++bits;
+    if (n < 2048) {
+        radix_sort<8>(keys, n, tmp, lo, bits);  // 256-entry tables: cheap to clear and sum for a small node
+    } else {
+        radix_sort<12>(keys, n, tmp, lo, bits);  // fewer, wider digits for the big lists
+    }
+}
+
+void sort_events(EventList& events, EventList& scratch, RankSort rank) {
+    scratch.resize(events.size());
+    sort_range(events.data(), events.size(), scratch.data(), rank);
 }
 KDCAST_STEP_END(sort)
 
@@ -419,10 +443,10 @@ void splice_events(const EventKey* parent, std::size_t n, const Destinations& de
 }
 
 void add_clipped_events(const std::vector<Ref>& refs, const std::vector<std::uint32_t>& clipped, int axis,
-                        EventBlock& block, EventList& extra, EventList& scratch) {
+                        EventBlock& block, EventList& extra, EventList& scratch, RankSort rank) {
     if (clipped.empty()) return;
     gather_events(refs, axis, extra, &clipped);
-    sort_events(extra, scratch);  // `clipped` is in reference order, as the radix sort needs
+    sort_events(extra, scratch, rank);  // `clipped` is in reference order, as the radix sort needs
     merge_sorted(block.axis(axis), block.count[axis], extra);
 }
 
@@ -446,6 +470,7 @@ struct Scratch {
     EventList events[3];
     EventList sort_buffer[3];
     Destinations destinations;
+    RankSort rank_sort = rank_sort_kernel();  // asked once, not per sort
 };
 
 // What one node owns while it waits to be built.
@@ -474,7 +499,7 @@ public:
         for_each_axis(root.refs.size(), [&](int axis) {
             EventList& events = scratch.events[axis];
             gather_events(root.refs, axis, events);
-            sort_events(events, scratch.sort_buffer[axis]);
+            sort_events(events, scratch.sort_buffer[axis], scratch.rank_sort);
             std::copy(events.begin(), events.end(), root.events.axis(axis));
             root.events.count[axis] = events.size();
         });
@@ -553,7 +578,7 @@ public:
             std::size_t n_events = node.events.count[axis];
             if (!presorted_) {
                 gather_events(refs, axis, scratch.events[axis]);
-                sort_events(scratch.events[axis], scratch.sort_buffer[axis]);
+                sort_events(scratch.events[axis], scratch.sort_buffer[axis], scratch.rank_sort);
                 events = scratch.events[axis].data();
                 n_events = scratch.events[axis].size();
             }
@@ -588,9 +613,9 @@ public:
             splice_events(node.events.axis(axis), node.events.count[axis], dest, left.events.axis(axis),
                           left.events.count[axis], right.events.axis(axis), right.events.count[axis]);
             add_clipped_events(left.refs, dest.clipped_refs[0], axis, left.events, scratch.events[axis],
-                               scratch.sort_buffer[axis]);
+                               scratch.sort_buffer[axis], scratch.rank_sort);
             add_clipped_events(right.refs, dest.clipped_refs[1], axis, right.events, scratch.events[axis],
-                               scratch.sort_buffer[axis]);
+                               scratch.sort_buffer[axis], scratch.rank_sort);
         });
     }
 
