@@ -227,16 +227,19 @@ KDCAST_STEP_BEGIN(group)
 // Returns the index of the first event of the next position.
 std::size_t group_events(const EventKey* events, std::size_t n_events, std::size_t i, EventGroup& group) {
     const std::uint32_t plane_bits = std::uint32_t(events[i] >> 32);
-    // Counted by comparisons, not branches (starts and ends alternate unpredictably), and in
-    // registers: a count array in memory makes each event wait for the previous one's store.
-    std::uint32_t ends = 0, planars = 0, starts = 0;
+    // Counted without branches (starts and ends alternate unpredictably) and in a register (a
+    // count array in memory makes each event wait for the previous one's store): one add per
+    // event to planars (low half) and starts (high half); the ends are the rest of the group.
+    static constexpr std::uint64_t increment[4] = {0, 1, std::uint64_t(1) << 32, 0};  // by EventType
+    static_assert(int(EventType::end) == 0 && int(EventType::planar) == 1 && int(EventType::start) == 2);
+    const std::size_t first = i;
+    std::uint64_t planars_starts = 0;
     do {  // events[i] is at the plane: most planes hold one event, counted before any compare
-        const EventType type = key_type(events[i]);
-        ends += type == EventType::end;
-        planars += type == EventType::planar;
-        starts += type == EventType::start;
+        planars_starts += increment[std::uint32_t(events[i] >> ref_index_bits) & 3u];
         ++i;
     } while (i < n_events && std::uint32_t(events[i] >> 32) == plane_bits);
+    const std::uint32_t planars = std::uint32_t(planars_starts), starts = std::uint32_t(planars_starts >> 32);
+    const std::uint32_t ends = std::uint32_t(i - first) - planars - starts;
     group = EventGroup{key_position(events[i - 1]), ends, planars, starts};
     return i;
 }
@@ -268,7 +271,8 @@ void sweep_axis(const EventKey* events, std::size_t n_events, std::size_t n_refs
             const double wl = double(g.position) - lo, wr = hi - double(g.position);
             const double sa_l = 2.0 * (cross_area + wl * perimeter), sa_r = 2.0 * (cross_area + wr * perimeter);
             const double c_left = cost.split_cost(sa, sa_l, sa_r, n_left + n_planar, n_right);
-            const double c_right = cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
+            // Without planar triangles here the two are the same sum: evaluate it once.
+            const double c_right = n_planar == 0 ? c_left : cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
             if (trace) trace->candidates.push_back({axis, g.position, n_left, n_planar, n_right, c_left, c_right});
             const bool planar_left = c_left <= c_right;
             const double c = planar_left ? c_left : c_right;
@@ -511,8 +515,9 @@ public:
                     TreeOutput& out, Scratch& scratch) {
         if (monitor_ && monitor_->cancelled()) throw BuildCancelled();
         const std::vector<Ref>& refs = node.refs;
-        // A small node skips the sweep; its invalid candidate then makes it a leaf below.
-        const SplitCandidate best = small_enough_for_leaf(refs.size(), config_.leaf_size)
+        // A small node skips the sweep; its invalid candidate then makes it a leaf below. So does
+        // an empty one (a third of all nodes): without events it has no candidate anyway.
+        const SplitCandidate best = refs.empty() || small_enough_for_leaf(refs.size(), config_.leaf_size)
                                         ? SplitCandidate()
                                         : find_best_split(node, voxel, scratch);
         // Clipping can only drop references, so the counts before it bound the children's.
