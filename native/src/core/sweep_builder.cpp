@@ -65,21 +65,33 @@ inline float from_order_bits(std::uint32_t u) {
 inline EventKey make_key(float position, EventType type, std::uint32_t ref) {
     return (EventKey(order_bits(position)) << 32) | (EventKey(type) << ref_index_bits) | ref;
 }
-// Event lists are refilled for every node: an allocator that leaves new elements uninitialised
-// lets gather size the list once and write through a pointer, without zeroing it first.
-template <class T>
-struct UninitializedAllocator : std::allocator<T> {
-    template <class U>
-    struct rebind { using other = UninitializedAllocator<U>; };
-    UninitializedAllocator() = default;
-    template <class U>
-    UninitializedAllocator(const UninitializedAllocator<U>&) {}
-    template <class U>
-    void construct(U* p) noexcept { ::new (static_cast<void*>(p)) U; }
-    template <class U, class... Args>
-    void construct(U* p, Args&&... args) { ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...); }
+// Event lists are refilled for every node: a buffer whose resize leaves new keys uninitialised
+// (gather sizes it for the most events there can be, writes through a pointer, then trims it)
+// and never shrinks its storage. std::vector would zero the keys, or with an allocator that
+// default-initialises, still walk them one by one.
+class EventList {
+public:
+    EventKey* data() { return keys_.get(); }
+    const EventKey* data() const { return keys_.get(); }
+    std::size_t size() const { return size_; }
+    EventKey* begin() { return data(); }
+    EventKey* end() { return data() + size_; }
+    const EventKey& operator[](std::size_t i) const { return keys_[i]; }
+    void resize(std::size_t n) {
+        if (n > capacity_) {
+            const std::size_t grown = std::max(n, 2 * capacity_);
+            std::unique_ptr<EventKey[]> keys(new EventKey[grown]);  // uninitialised
+            std::copy(data(), data() + size_, keys.get());
+            keys_ = std::move(keys);
+            capacity_ = grown;
+        }
+        size_ = n;
+    }
+
+private:
+    std::unique_ptr<EventKey[]> keys_;
+    std::size_t size_ = 0, capacity_ = 0;
 };
-using EventList = std::vector<EventKey, UninitializedAllocator<EventKey>>;
 
 inline float key_position(EventKey k) { return from_order_bits(std::uint32_t(k >> 32)); }
 inline EventType key_type(EventKey k) { return EventType((std::uint32_t(k) >> ref_index_bits) & 3u); }
@@ -161,25 +173,41 @@ constexpr int sort_shift = ref_index_bits;  // the key's bits above the referenc
 
 // The radix sorts run on (key >> sort_shift) - lo, lo its minimum: the events of a small voxel
 // share their high position bits, so the offsets need fewer digits (about 24 bits deep in a tree,
-// 3 passes of 8), and one read counts just the digits the largest offset (`bits` wide) has.
-template <int width>
-void radix_sort(EventKey* keys, std::size_t n, EventKey* tmp, EventKey lo, int bits) {
+// 3 passes of 8), and one read counts just the digits the largest offset (`range`) has.
+// Counts the `digits` lowest digits of each offset; the digit count is a template argument so
+// the loop over digits unrolls.
+template <int width, int digits>
+void count_digits(const EventKey* keys, std::size_t n, EventKey lo, std::uint32_t* table) {
     constexpr EventKey mask = (EventKey(1) << width) - 1;
-    constexpr int max_digits = (64 - sort_shift + width - 1) / width;
-    const int digits = (bits + width - 1) / width;
-    std::uint32_t table[max_digits << width];
-    std::fill(table, table + (std::size_t(digits) << width), 0u);
     for (std::size_t i = 0; i < n; ++i) {
         const EventKey v = (keys[i] >> sort_shift) - lo;
         for (int d = 0; d < digits; ++d) ++table[(std::size_t(d) << width) + ((v >> (d * width)) & mask)];
     }
+}
+template <int width, int... counts>
+void count_digits(int digits, const EventKey* keys, std::size_t n, EventKey lo, std::uint32_t* table,
+                  std::integer_sequence<int, counts...>) {
+    ((digits == counts + 1 ? count_digits<width, counts + 1>(keys, n, lo, table) : void()), ...);
+}
+
+template <int width>
+void radix_sort(EventKey* keys, std::size_t n, EventKey* tmp, EventKey lo, EventKey range) {
+    constexpr EventKey mask = (EventKey(1) << width) - 1;
+    constexpr int max_digits = (64 - sort_shift + width - 1) / width;
+    int digits = 0;
+    for (EventKey r = range; r != 0; r >>= width) ++digits;
+    // Digit d takes values up to top(d): the top digit of a narrow range uses few of its buckets.
+    const auto top = [&](int d) { return std::min(mask, range >> (d * width)); };
+    std::uint32_t table[max_digits << width];
+    for (int d = 0; d < digits; ++d) std::fill_n(table + (std::size_t(d) << width), top(d) + 1, 0u);
+    count_digits<width>(digits, keys, n, lo, table, std::make_integer_sequence<int, max_digits>());
     EventKey* src = keys;
     EventKey* dst = tmp;
     for (int d = 0; d < digits; ++d) {
         const int shift = d * width;
         std::uint32_t* c = table + (std::size_t(d) << width);
         std::uint32_t sum = 0;
-        for (EventKey v = 0; v <= mask; ++v) { const std::uint32_t k = c[v]; c[v] = sum; sum += k; }
+        for (EventKey v = 0, last = top(d); v <= last; ++v) { const std::uint32_t k = c[v]; c[v] = sum; sum += k; }
         for (std::size_t i = 0; i < n; ++i) dst[c[(((src[i] >> sort_shift) - lo) >> shift) & mask]++] = src[i];
         std::swap(src, dst);
     }
@@ -206,12 +234,10 @@ void sort_range(EventKey* keys, std::size_t n, EventKey* tmp, RankSort rank) {
         hi = v > hi ? v : hi;
     }
     if (lo == hi) return;  // one position and type: already in order (stable)
-    int bits = 0;
-    for (EventKey range = hi - lo; range != 0; range >>= 1) ++bits;
     if (n < 2048) {
-        radix_sort<8>(keys, n, tmp, lo, bits);  // 256-entry tables: cheap to clear and sum for a small node
+        radix_sort<8>(keys, n, tmp, lo, hi - lo);  // 256-entry tables: cheap to clear and sum for a small node
     } else {
-        radix_sort<12>(keys, n, tmp, lo, bits);  // fewer, wider digits for the big lists
+        radix_sort<12>(keys, n, tmp, lo, hi - lo);  // fewer, wider digits for the big lists
     }
 }
 
