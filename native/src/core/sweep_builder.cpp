@@ -171,11 +171,8 @@ KDCAST_STEP_BEGIN(sort)
 // the cost of a comparison sort.
 constexpr int sort_shift = ref_index_bits;  // the key's bits above the reference: position, type
 
-// The radix sorts run on (key >> sort_shift) - lo, lo its minimum: the events of a small voxel
-// share their high position bits, so the offsets need fewer digits (about 24 bits deep in a tree,
-// 3 passes of 8), and one read counts just the digits the largest offset (`range`) has.
-// Counts the `digits` lowest digits of each offset; the digit count is a template argument so
-// the loop over digits unrolls.
+// Counts the `digits` lowest digits of each offset (key >> sort_shift) - lo; the digit count is a
+// template argument so the loop over digits unrolls.
 template <int width, int digits>
 void count_digits(const EventKey* keys, std::size_t n, EventKey lo, std::uint32_t* table) {
     constexpr EventKey mask = (EventKey(1) << width) - 1;
@@ -190,6 +187,9 @@ void count_digits(int digits, const EventKey* keys, std::size_t n, EventKey lo, 
     ((digits == counts + 1 ? count_digits<width, counts + 1>(keys, n, lo, table) : void()), ...);
 }
 
+// The radix sorts run on (key >> sort_shift) - lo, lo its minimum: the events of a small voxel
+// share their high position bits, so the offsets need fewer digits (about 24 bits deep in a tree,
+// 3 passes of 8), and one read counts just the digits the largest offset (`range`) has.
 template <int width>
 void radix_sort(EventKey* keys, std::size_t n, EventKey* tmp, EventKey lo, EventKey range) {
     constexpr EventKey mask = (EventKey(1) << width) - 1;
@@ -542,7 +542,7 @@ public:
         if (monitor_ && monitor_->cancelled()) throw BuildCancelled();
         const std::vector<Ref>& refs = node.refs;
         // A small node skips the sweep; its invalid candidate then makes it a leaf below. So does
-        // an empty one (a third of all nodes): without events it has no candidate anyway.
+        // an empty one (about a quarter of all nodes): without events it has no candidate anyway.
         const SplitCandidate best = refs.empty() || small_enough_for_leaf(refs.size(), config_.leaf_size)
                                         ? SplitCandidate()
                                         : find_best_split(node, voxel, scratch);
