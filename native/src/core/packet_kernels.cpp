@@ -22,6 +22,8 @@
 #if defined(__x86_64__) || defined(__i386__)
 #define KDCAST_SIMD_X86 1
 #include <immintrin.h>
+
+#include "simd_target.hpp"
 #endif
 #endif
 
@@ -38,39 +40,21 @@
 #endif
 
 #if KDCAST_SIMD_X86
-#if defined(__clang__)
-#pragma clang attribute push(__attribute__((target("avx2"))), apply_to = function)
-#else
-#pragma GCC push_options
-#pragma GCC target("avx2")
-#endif
+KDCAST_TARGET_BEGIN("avx2")
 #define KDCAST_PACKET_X86_WIDTH 8
 #define KDCAST_PACKET_ISA packet_avx2
 #define KDCAST_PACKET_LANES 8
 #define KDCAST_PACKET_GROUPS 2
 #include "packet_kernel.inl"
-#if defined(__clang__)
-#pragma clang attribute pop
-#else
-#pragma GCC pop_options
-#endif
+KDCAST_TARGET_END
 
-#if defined(__clang__)
-#pragma clang attribute push(__attribute__((target("avx512f"))), apply_to = function)
-#else
-#pragma GCC push_options
-#pragma GCC target("avx512f")
-#endif
+KDCAST_TARGET_BEGIN("avx512f")
 #define KDCAST_PACKET_X86_WIDTH 16
 #define KDCAST_PACKET_ISA packet_avx512
 #define KDCAST_PACKET_LANES 16
 #define KDCAST_PACKET_GROUPS 1
 #include "packet_kernel.inl"
-#if defined(__clang__)
-#pragma clang attribute pop
-#else
-#pragma GCC pop_options
-#endif
+KDCAST_TARGET_END
 #endif
 
 namespace kdcast {

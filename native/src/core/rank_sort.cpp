@@ -1,5 +1,5 @@
-// The rank sort of rank_sort.hpp, compiled for AVX2 only (packet_kernels.cpp explains why a whole
-// function goes under the target pragma) and reached only when the SIMD level in use includes it.
+// The rank sort of rank_sort.hpp, compiled for AVX2 only (simd_target.hpp) and reached only when
+// the SIMD level in use includes it.
 #include "rank_sort.hpp"
 
 #include "kdcast/simd.hpp"
@@ -7,6 +7,8 @@
 #if (defined(__GNUC__) || defined(__clang__)) && (defined(__x86_64__) || defined(__i386__))
 #define KDCAST_RANK_SORT_AVX2 1
 #include <immintrin.h>
+
+#include "simd_target.hpp"
 #endif
 
 namespace kdcast {
@@ -14,12 +16,7 @@ namespace kdcast {
 #if KDCAST_RANK_SORT_AVX2
 namespace {
 
-#if defined(__clang__)
-#pragma clang attribute push(__attribute__((target("avx2"))), apply_to = function)
-#else
-#pragma GCC push_options
-#pragma GCC target("avx2")
-#endif
+KDCAST_TARGET_BEGIN("avx2")
 
 // AVX2 compares signed 64-bit lanes: flipping the top bit of both sides orders unsigned keys.
 constexpr std::uint64_t sign_bit = std::uint64_t(1) << 63;
@@ -48,11 +45,7 @@ void rank_sort_avx2(const std::uint64_t* keys, std::size_t n, std::uint64_t* out
     }
 }
 
-#if defined(__clang__)
-#pragma clang attribute pop
-#else
-#pragma GCC pop_options
-#endif
+KDCAST_TARGET_END
 
 }  // namespace
 #endif

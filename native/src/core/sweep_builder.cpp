@@ -261,7 +261,7 @@ std::size_t group_events(const EventKey* events, std::size_t n_events, std::size
     const std::size_t first = i;
     std::uint64_t planars_starts = 0;
     do {  // events[i] is at the plane: most planes hold one event, counted before any compare
-        planars_starts += increment[std::uint32_t(events[i] >> ref_index_bits) & 3u];
+        planars_starts += increment[int(key_type(events[i]))];
         ++i;
     } while (i < n_events && std::uint32_t(events[i] >> 32) == plane_bits);
     const std::uint32_t planars = std::uint32_t(planars_starts), starts = std::uint32_t(planars_starts >> 32);
