@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "kdcast/bbox.hpp"
+#include "kdcast/box_tree.hpp"
 #include "kdcast/kdtree.hpp"
 #include "kdcast/mesh.hpp"
 
@@ -153,6 +154,10 @@ public:
     explicit SweepBuilder(SweepConfig config = {}) : config_(config) {}
 
     KdTree build(Mesh mesh, BuildMonitor* monitor = nullptr) const;
+    // The same sweep over boxes (the top level of an InstanceTree): a box's events are its two
+    // faces per axis, and a box clipped to a voxel is box ∩ voxel, so `clip` changes nothing.
+    // Empty boxes get no reference. max_depth < 0 picks default_max_depth(boxes.size()).
+    BoxTree build(const std::vector<BBox3f>& boxes, BuildMonitor* monitor = nullptr) const;
 
     // Runs the steps at a single node (the voxel given) without recursing.
     SweepTrace trace(const Mesh& mesh, const BBox3f& voxel) const;

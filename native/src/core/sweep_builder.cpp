@@ -7,9 +7,11 @@
 // the exact lines. The events are packed keys (event_key.hpp); the sort's algorithms live in
 // event_sort.cpp.
 //
-// Only two places know that the primitives are triangles: their first bounds (root_references)
-// and clipping a straddling one to a child's voxel (clip_reference, with the corners
-// classify_and_clip hands it). Gather reads the references' boxes; the other steps see events.
+// Only two things about the primitives matter, and a Primitives policy below says them: their
+// first bounds (root_references) and the bounds a straddling one keeps in a child's voxel
+// (classify_and_clip asks it). Triangles (KdTree) clip with Sutherland-Hodgman (clip_reference);
+// boxes (BoxTree, the top level of an InstanceTree) keep box ∩ voxel. Gather reads the
+// references' boxes; the other steps see events.
 //
 // The O(N log N) builder (SweepConfig::algorithm = nlogn, section 5) replaces gather + sort below
 // the root by splice_events + add_clipped_events (after classify_and_clip); everything else is
@@ -44,9 +46,10 @@
 namespace kdcast {
 namespace {
 
-// A triangle reference inside one node: the triangle and its bounds clipped to the node's voxel.
+// A primitive reference inside one node: the primitive (a triangle, or a box of a BoxTree) and
+// its bounds clipped to the node's voxel.
 struct Ref {
-    std::uint32_t triangle;
+    std::uint32_t primitive;
     BBox3f box;
 };
 
@@ -238,14 +241,13 @@ struct Destinations {
     std::vector<std::uint32_t> clipped_refs[2];  // per child (left, right): indices of its clipped references
 };
 
-// Step 8, after this one: a reference's bounds inside a voxel.
-BBox3f clip_reference(const TriangleVertices& tri, const BBox3f& ref_box, const BBox3f& voxel, bool clip);
-
 // Step 7. Left, right or both: a triangle ending at the plane goes left, one starting at it goes
 // right, one lying in it follows the chosen planar side, and a straddling one is clipped to each
-// child and kept only where some of it remains. Both children keep the parent's order.
-void classify_and_clip(const Mesh& mesh, const std::vector<Ref>& refs, const SplitCandidate& split,
-                       const BBox3f& left_voxel, const BBox3f& right_voxel, bool clip, std::vector<Ref>& left,
+// child (step 8: prims.clip_to) and kept only where some of it remains. Both children keep the
+// parent's order.
+template <class Primitives>
+void classify_and_clip(const Primitives& prims, const std::vector<Ref>& refs, const SplitCandidate& split,
+                       const BBox3f& left_voxel, const BBox3f& right_voxel, std::vector<Ref>& left,
                        std::vector<Ref>& right, Destinations* dest = nullptr) {
     const int k = split.axis;
     const float p = split.position;
@@ -266,16 +268,15 @@ void classify_and_clip(const Mesh& mesh, const std::vector<Ref>& refs, const Spl
             if (dest) dest->of_ref[i] = std::uint32_t(side.size()) | (to_right ? Destinations::right_bit : 0u);
             side.push_back(r);
         } else {
-            const TriangleVertices& tri = mesh.corners(r.triangle);
-            const BBox3f lb = clip_reference(tri, r.box, left_voxel, clip);
-            const BBox3f rb = clip_reference(tri, r.box, right_voxel, clip);
+            const BBox3f lb = prims.clip_to(r.primitive, r.box, left_voxel);
+            const BBox3f rb = prims.clip_to(r.primitive, r.box, right_voxel);
             if (dest) {
                 dest->of_ref[i] = Destinations::clipped;
                 if (!lb.empty()) dest->clipped_refs[0].push_back(std::uint32_t(left.size()));
                 if (!rb.empty()) dest->clipped_refs[1].push_back(std::uint32_t(right.size()));
             }
-            if (!lb.empty()) left.push_back({r.triangle, lb});
-            if (!rb.empty()) right.push_back({r.triangle, rb});
+            if (!lb.empty()) left.push_back({r.primitive, lb});
+            if (!rb.empty()) right.push_back({r.primitive, rb});
         }
     }
 }
@@ -283,7 +284,8 @@ KDCAST_STEP_END(classify);
 
 // ---------------------------------------------------------------------------------------------
 KDCAST_STEP_BEGIN(clip);
-// Step 8. The bounds a straddling triangle keeps in each child: clip_reference, below.
+// Step 8. The bounds a straddling primitive keeps in each child: for a triangle clip_reference,
+// below; for a box, box ∩ voxel (BoxPrimitives).
 
 // Rounds a double box outward to float so it still contains the exact clipped polygon.
 BBox3f round_outward(const BBox3d& b) {
@@ -307,6 +309,33 @@ BBox3f clip_reference(const TriangleVertices& tri, const BBox3f& ref_box, const 
     if (exact.empty()) return BBox3f();
     return round_outward(exact).intersection(region);
 }
+
+// The builder's primitives, one policy per kind: how many there are, which can be hit at all, their
+// bounds at the root and the bounds a reference keeps inside a voxel.
+struct TrianglePrimitives {
+    const Mesh& mesh;
+    bool clip;  // SweepConfig::clip: perfect splits
+
+    std::size_t size() const { return mesh.size(); }
+    // Zero-area triangles are never hit (Mesh::degenerate): no reference at all.
+    bool usable(std::uint32_t i) const { return !mesh.degenerate(i); }
+    BBox3f bounds(std::uint32_t i) const { return mesh.triangle_bounds(i); }
+    BBox3f clip_to(std::uint32_t i, const BBox3f& ref_box, const BBox3f& voxel) const {
+        return clip_reference(mesh.corners(i), ref_box, voxel, clip);
+    }
+};
+
+// A box clipped to a voxel is the box ∩ voxel: exact, so SweepConfig::clip changes nothing here.
+struct BoxPrimitives {
+    const std::vector<BBox3f>& boxes;
+
+    std::size_t size() const { return boxes.size(); }
+    bool usable(std::uint32_t i) const { return !boxes[i].empty(); }
+    BBox3f bounds(std::uint32_t i) const { return boxes[i]; }
+    BBox3f clip_to(std::uint32_t, const BBox3f& ref_box, const BBox3f& voxel) const {
+        return ref_box.intersection(voxel);
+    }
+};
 KDCAST_STEP_END(clip);
 
 // ---------------------------------------------------------------------------------------------
@@ -375,10 +404,11 @@ struct NodeRefs {
 };
 
 // Recursion state shared by every node of one build.
+template <class Primitives>
 class BuildJob {
 public:
-    BuildJob(const Mesh& mesh, const SweepConfig& config, int max_depth, BuildMonitor* monitor = nullptr)
-        : mesh_(mesh), config_(config), max_depth_(max_depth), monitor_(monitor),
+    BuildJob(const Primitives& prims, const SweepConfig& config, int max_depth, BuildMonitor* monitor = nullptr)
+        : prims_(prims), config_(config), max_depth_(max_depth), monitor_(monitor),
           cost_{config.traversal_cost, config.intersection_cost, config.empty_bonus},
           presorted_(config.algorithm == BuildAlgorithm::nlogn),
           spare_threads_(resolve_threads(config.threads) - 1) {}
@@ -396,7 +426,7 @@ public:
     }
 
     // `share`: this node's part of the whole build, for progress (see BuildMonitor).
-    // `growth`: references per original triangle along the path to this node (1 at the root).
+    // `growth`: references per original primitive along the path to this node (1 at the root).
     void build_node(NodeRefs& node, const BBox3f& voxel, int depth, double share, double growth,
                     TreeOutput& out, Scratch& scratch) {
         if (monitor_ && monitor_->cancelled()) throw BuildCancelled();
@@ -466,7 +496,7 @@ public:
             if (trace) {
                 for (std::size_t i = 0; i < n_events; ++i)
                     trace->events[axis].push_back(
-                        {key_position(events[i]), refs[key_ref(events[i])].triangle, key_type(events[i])});
+                        {key_position(events[i]), refs[key_ref(events[i])].primitive, key_type(events[i])});
             }
         };
         if (trace) {
@@ -482,11 +512,11 @@ public:
     void split_node(const NodeRefs& node, const SplitCandidate& split, const BBox3f& left_voxel,
                     const BBox3f& right_voxel, NodeRefs& left, NodeRefs& right, Scratch& scratch) {
         if (!presorted_) {
-            classify_and_clip(mesh_, node.refs, split, left_voxel, right_voxel, config_.clip, left.refs, right.refs);
+            classify_and_clip(prims_, node.refs, split, left_voxel, right_voxel, left.refs, right.refs);
             return;
         }
         Destinations& dest = scratch.destinations;
-        classify_and_clip(mesh_, node.refs, split, left_voxel, right_voxel, config_.clip, left.refs, right.refs, &dest);
+        classify_and_clip(prims_, node.refs, split, left_voxel, right_voxel, left.refs, right.refs, &dest);
         left.events.allocate(left.refs.size());
         right.events.allocate(right.refs.size());
         for_each_axis(node.refs.size(), [&](int axis) {
@@ -521,11 +551,11 @@ private:
     void make_leaf(const std::vector<Ref>& refs, TreeOutput& out) {
         if (out.nodes.size() >= KdNode::max_index) throw std::length_error("kd-tree: more than 2^30 nodes");
         const std::uint32_t first = std::uint32_t(out.refs.size());
-        for (const Ref& r : refs) out.refs.push_back(r.triangle);
+        for (const Ref& r : refs) out.refs.push_back(r.primitive);
         out.nodes.push_back(KdNode::leaf(first, std::uint32_t(refs.size())));
     }
 
-    const Mesh& mesh_;
+    const Primitives& prims_;
     const SweepConfig& config_;
     const int max_depth_;
     BuildMonitor* monitor_;
@@ -534,12 +564,14 @@ private:
     SpareThreads spare_threads_;  // beyond the calling thread, for subtrees and axes
 };
 
-// Root references: every triangle with area, bounded by its own box.
-std::vector<Ref> root_references(const Mesh& mesh) {
+// Root references: every primitive that can be hit (a triangle with area, a non-empty box),
+// bounded by its own box.
+template <class Primitives>
+std::vector<Ref> root_references(const Primitives& prims) {
     std::vector<Ref> refs;
-    refs.reserve(mesh.size());
-    for (std::uint32_t i = 0; i < mesh.size(); ++i)
-        if (!mesh.degenerate(i)) refs.push_back({i, mesh.triangle_bounds(i)});
+    refs.reserve(prims.size());
+    for (std::uint32_t i = 0; i < prims.size(); ++i)
+        if (prims.usable(i)) refs.push_back({i, prims.bounds(i)});
     return refs;
 }
 
@@ -559,9 +591,11 @@ BBox3f root_voxel(const std::vector<Ref>& refs) {
     return b;
 }
 
-void compute_stats(KdTree& tree, const CostModel& cost) {
+// KdTree and BoxTree alike; `primitives`: the triangles or boxes it was built over.
+template <class Tree>
+void compute_stats(Tree& tree, std::size_t primitives, const CostModel& cost) {
     KdTreeStats& s = tree.stats();
-    s.triangles = tree.mesh().size();
+    s.triangles = primitives;
     s.nodes = tree.nodes().size();
     s.references = tree.refs().size();
     s.leaves = s.empty_leaves = 0;
@@ -607,28 +641,56 @@ int SweepBuilder::default_max_depth(std::size_t triangles) {
     return std::min(KdTree::max_supported_depth, int(std::lround(8.0 + 1.3 * std::log2(n))));
 }
 
-KdTree SweepBuilder::build(Mesh mesh, BuildMonitor* monitor) const {
-    check_config(config_);
-    if (mesh.size() > ref_index_mask) throw std::length_error("kd-tree: at most 2^30 - 1 triangles are supported");
-    const auto start = std::chrono::steady_clock::now();
-    int max_depth = config_.max_depth < 0 ? default_max_depth(mesh.size()) : config_.max_depth;
+namespace {
+
+// The build both kinds of tree share: root references and voxel, then the recursion. Fills `out`
+// and `bounds`, and returns the cost model the stats are computed with.
+template <class Primitives>
+CostModel build_nodes(const Primitives& prims, const SweepConfig& config, BuildMonitor* monitor, TreeOutput& out,
+                      BBox3f& bounds) {
+    check_config(config);
+    if (prims.size() > ref_index_mask) throw std::length_error("kd-tree: at most 2^30 - 1 triangles or instances are supported");
+    int max_depth = config.max_depth < 0 ? SweepBuilder::default_max_depth(prims.size()) : config.max_depth;
     max_depth = std::min(max_depth, KdTree::max_supported_depth);
 
     NodeRefs root;
-    root.refs = root_references(mesh);
-    const BBox3f bounds = root.refs.empty() ? BBox3f(Vec3f(0, 0, 0), Vec3f(0, 0, 0)) : root_voxel(root.refs);
-    BuildJob job(mesh, config_, max_depth, monitor);
-    TreeOutput out;
+    root.refs = root_references(prims);
+    bounds = root.refs.empty() ? BBox3f(Vec3f(0, 0, 0), Vec3f(0, 0, 0)) : root_voxel(root.refs);
+    BuildJob<Primitives> job(prims, config, max_depth, monitor);
     Scratch scratch;
-    if (config_.algorithm == BuildAlgorithm::nlogn) job.sort_root_events(root, scratch);
+    if (config.algorithm == BuildAlgorithm::nlogn) job.sort_root_events(root, scratch);
     job.build_node(root, bounds, 0, 1.0, 1.0, out, scratch);
     out.nodes.shrink_to_fit();
     out.refs.shrink_to_fit();
+    return job.cost();
+}
 
-    const CostModel cost = job.cost();
+double seconds_since(std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+}  // namespace
+
+KdTree SweepBuilder::build(Mesh mesh, BuildMonitor* monitor) const {
+    const auto start = std::chrono::steady_clock::now();
+    TreeOutput out;
+    BBox3f bounds;
+    const CostModel cost = build_nodes(TrianglePrimitives{mesh, config_.clip}, config_, monitor, out, bounds);
+    const std::size_t triangles = mesh.size();
     KdTree tree(std::move(mesh), bounds, std::move(out.nodes), std::move(out.refs));
-    compute_stats(tree, cost);
-    tree.stats().build_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    compute_stats(tree, triangles, cost);
+    tree.stats().build_seconds = seconds_since(start);
+    return tree;
+}
+
+BoxTree SweepBuilder::build(const std::vector<BBox3f>& boxes, BuildMonitor* monitor) const {
+    const auto start = std::chrono::steady_clock::now();
+    TreeOutput out;
+    BBox3f bounds;
+    const CostModel cost = build_nodes(BoxPrimitives{boxes}, config_, monitor, out, bounds);
+    BoxTree tree(boxes.size(), bounds, std::move(out.nodes), std::move(out.refs));
+    compute_stats(tree, boxes.size(), cost);
+    tree.stats().build_seconds = seconds_since(start);
     return tree;
 }
 
@@ -642,7 +704,8 @@ SweepTrace SweepBuilder::trace(const Mesh& mesh, const BBox3f& voxel) const {
         const BBox3f b = clip_reference(mesh.corners(i), mesh.triangle_bounds(i), voxel, config_.clip);
         if (!b.empty()) refs.push_back({i, b});
     }
-    BuildJob job(mesh, config_, KdTree::max_supported_depth);
+    const TrianglePrimitives prims{mesh, config_.clip};
+    BuildJob<TrianglePrimitives> job(prims, config_, KdTree::max_supported_depth);
     Scratch scratch;
     if (config_.algorithm == BuildAlgorithm::nlogn) job.sort_root_events(node, scratch);
     trace.best = job.find_best_split(node, voxel, scratch, &trace);
