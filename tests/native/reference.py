@@ -101,13 +101,20 @@ class Reference:
       sure_t_tol    the t tolerance of that pair
       sure_triangle that pair's triangle (-1 when none)
       possible_hit  whether any pair could be reported
+      possible_t    the nearest t (less its tolerance) of a pair that could be reported (inf: none);
+                    below sure_t - sure_t_tol, float32 may report another triangle than sure_triangle
     """
 
-    def __init__(self, vertices, triangles, origins, directions, t_min=0.0, t_max=None, chunk_pairs=1 << 16):
-        self.vertices = _float32_exact(vertices).reshape(-1, 3)
+    def __init__(self, vertices, triangles, origins, directions, t_min=0.0, t_max=None, chunk_pairs=1 << 16,
+                 float64=False):
+        # float64: take vertices and origins as given instead of rounding them to float32 first, for
+        # a scene kdcast never sees in these coordinates: an InstanceTree's instances flattened in
+        # float64, and rays moved (exactly, in float64) into coordinates near the geometry.
+        exact = (lambda a: np.asarray(a, dtype=np.float64)) if float64 else _float32_exact
+        self.vertices = exact(vertices).reshape(-1, 3)
         self.triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         self.corners = self.vertices[self.triangles]
-        self.origins = _float32_exact(origins).reshape(-1, 3)
+        self.origins = exact(origins).reshape(-1, 3)
         self.directions = _float32_exact(directions).reshape(-1, 3)
         n = len(self.origins)
         self.t_min = np.broadcast_to(_float32_exact(t_min), (n,)).copy()
@@ -117,6 +124,7 @@ class Reference:
         self.sure_triangle = np.full(n, -1, dtype=np.int64)
         self.sure_hit = np.zeros(n, dtype=bool)
         self.possible_hit = np.zeros(n, dtype=bool)
+        self.possible_t = np.full(n, np.inf)
         if len(self.corners) == 0 or n == 0:
             return
         step = max(1, chunk_pairs // len(self.corners))
@@ -134,6 +142,7 @@ class Reference:
             self.sure_triangle[rows] = np.where(sure[r, best], best, -1)
             self.sure_hit[rows] = sure.any(axis=1)
             self.possible_hit[rows] = possible.any(axis=1)
+            self.possible_t[rows] = np.where(possible, g.t - g.t_tol, np.inf).min(axis=1)
 
     def pair(self, rays: np.ndarray, triangles: np.ndarray) -> PairGeometry:
         """The geometry of one given triangle per ray (for checking what kdcast reported)."""
@@ -192,11 +201,11 @@ class Reference:
         return problems
 
 
-def intersect(vertices, triangles, origins, directions, t_min=0.0, t_max=None):
+def intersect(vertices, triangles, origins, directions, t_min=0.0, t_max=None, float64=False):
     """Plain float64 closest hit (no tolerance): t (inf on miss), triangle (-1), u, v.
     Pairs with t inside the closed [t_min, t_max] and the ray inside or on the triangle count;
-    ties in t go to the lower triangle index."""
-    ref = Reference(vertices, triangles, origins, directions, t_min, t_max)
+    ties in t go to the lower triangle index. float64: as Reference's."""
+    ref = Reference(vertices, triangles, origins, directions, t_min, t_max, float64=float64)
     n = len(ref.origins)
     t_out = np.full(n, np.inf)
     tri_out = np.full(n, -1, dtype=np.int64)

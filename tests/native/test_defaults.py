@@ -37,6 +37,10 @@ def render(name=None, value=None, width=8, height=6, **arguments):
                          width, height, (2.0, -3.0, 4.0), **arguments)
 
 
+def instance_build(name, value):
+    return kdcast.InstanceTree([kdcast.KdTree(V, F)], [0, 0], np.stack([np.eye(4)] * 2), **{name: value})
+
+
 def query(name, value):
     return kdcast.KdTree(V, F).intersect(ORIGINS, DIRECTIONS, **{name: value})
 
@@ -47,9 +51,10 @@ def collide(name, value):
 
 # Each setting with the calls that take it.
 CALLS = {
-    "traversal_cost": [build], "intersection_cost": [build], "empty_bonus": [build],
-    "max_depth": [build], "clip": [build], "leaf_size": [build], "max_duplication": [build],
-    "algorithm": [build], "threads": [build, query, render, collide],
+    "traversal_cost": [build, instance_build], "intersection_cost": [build, instance_build],
+    "empty_bonus": [build, instance_build], "max_depth": [build, instance_build], "clip": [build],
+    "leaf_size": [build], "max_duplication": [build], "algorithm": [build],
+    "threads": [build, instance_build, query, render, collide],
     "intersector": [query, render], "shading": [render], "shadows": [render],
     "smooth_normals": [render], "shadow_offset": [render], "width": [render], "height": [render],
     "resolution_scale": [lambda name, value: kdcast.scaled_size(64, 48, value)],
@@ -127,7 +132,8 @@ def signature_defaults(function):
 
 @pytest.mark.parametrize("function", [kdcast.KdTree.__init__, kdcast.render, kdcast.sweep_trace,
                                       kdcast.KdTree.intersect, kdcast.KdTree.occluded,
-                                      kdcast.BruteForce.intersect])
+                                      kdcast.BruteForce.intersect, kdcast.InstanceTree.__init__,
+                                      kdcast.InstanceTree.intersect, kdcast.InstanceTree.occluded])
 def test_argument_defaults_are_the_defaults(function):
     defaults = signature_defaults(function)
     shared = set(defaults) & set(kdcast.DEFAULTS)

@@ -2,7 +2,9 @@
 
 ``DEFAULTS[name]`` is a :class:`Setting` for each keyword argument of :class:`kdcast.KdTree`, the
 queries (``intersect``, ``occluded``, :func:`kdcast.collide`), :func:`kdcast.render` and the
-presets (``resolution_scale``). The defaults and bounds of the native arguments are read from the
+presets (``resolution_scale``). :class:`kdcast.InstanceTree` builds its top level with the same
+``traversal_cost``, ``intersection_cost``, ``empty_bonus``, ``max_depth`` and ``threads`` (the
+same defaults and bounds: both read ``SweepConfig``); its queries take ``threads``. The defaults and bounds of the native arguments are read from the
 native module itself (``SweepConfig``, ``RenderSettings`` and the limits the core and the bindings
 check), so these are the numbers the build and the renderer use and refuse, not a copy of them.
 The presets and the Blender add-on's settings are built from this table.
@@ -16,8 +18,9 @@ Automatic values
 Two settings have an automatic value, spelled ``None`` in Python:
 
 * ``threads=None``: all cores, ``kdcast.hardware_threads()`` of them. A count is 1 or more.
-* ``max_depth=None``: ``round(8 + 1.3 log2 N)`` for N triangles, ``KdTree.default_max_depth(N)``.
-  A number is the depth itself: 0 makes the root a leaf (the linear list).
+* ``max_depth=None``: ``round(8 + 1.3 log2 N)`` for N triangles, ``KdTree.default_max_depth(N)``
+  (for an InstanceTree's top level, N instances). A number is the depth itself: 0 makes the root a
+  leaf (the linear list).
 
 Layers without a ``None`` say it their own way, and each translates it in one place: the add-on's
 Threads and Max Depth settings have a mode (Automatic / Fixed) beside the number, the headless
@@ -98,7 +101,8 @@ _DOCS = {
 
 _AUTOMATIC = {
     "threads": "all cores (kdcast.hardware_threads())",
-    "max_depth": "round(8 + 1.3 log2 N) for N triangles (KdTree.default_max_depth(N))",
+    "max_depth": "round(8 + 1.3 log2 N) for N triangles, or N instances for an InstanceTree "
+                 "(KdTree.default_max_depth(N))",
 }
 
 # The smallest positive float32, written as the native minimums are (their shortest decimal).

@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include "build_args.hpp"
 #include "choices.hpp"
 #include "common.hpp"
 #include "kdcast/brute_force.hpp"
@@ -97,38 +98,6 @@ py::array_t<bool> occluded_batch(const Accel& accel, const py::handle& origins, 
     }
 }
 
-SweepConfig make_config(double traversal_cost, double intersection_cost, double empty_bonus,
-                        const std::optional<int>& max_depth, bool clip, const py::handle& threads,
-                        double max_duplication = SweepConfig().max_duplication,
-                        long long leaf_size = SweepConfig().leaf_size) {
-    SweepConfig c;
-    if (leaf_size < 0 || leaf_size > (long long)SweepLimits::max_leaf_size)
-        throw py::value_error("leaf_size must be in [0, 2^30] (0: the SAH decides every leaf), got " +
-                              std::to_string(leaf_size));
-    c.leaf_size = std::uint32_t(leaf_size);
-    c.max_duplication = float(max_duplication);
-    c.traversal_cost = float(traversal_cost);
-    c.intersection_cost = float(intersection_cost);
-    c.empty_bonus = float(empty_bonus);
-    if (max_depth) {
-        if (*max_depth < 0 || *max_depth > KdTree::max_supported_depth)
-            throw py::value_error("max_depth must be in [0, " + std::to_string(KdTree::max_supported_depth) +
-                                  "], got " + std::to_string(*max_depth));
-        c.max_depth = *max_depth;
-    }
-    c.clip = clip;
-    c.threads = threads_arg(threads);
-    return c;
-}
-
-[[noreturn]] void raise_cancelled(const char* what) {
-    // kdcast.Cancelled is registered by the renderer's bindings; look it up at call time so the
-    // registration order of the binding files does not matter.
-    py::object cancelled = py::module_::import("kdcast._kdcast").attr("Cancelled");
-    PyErr_SetString(cancelled.ptr(), what);
-    throw py::error_already_set();
-}
-
 std::shared_ptr<KdTree> build_tree(const py::handle& vertices, const py::handle& triangles, double traversal_cost,
                                    double intersection_cost, double empty_bonus, std::optional<int> max_depth,
                                    bool clip, const py::handle& threads, const py::handle& progress,
@@ -137,33 +106,12 @@ std::shared_ptr<KdTree> build_tree(const py::handle& vertices, const py::handle&
                                      max_duplication, leaf_size);
     config.algorithm = choice_arg(build_algorithms, algorithm, "algorithm");
     const SweepBuilder builder(config);
-    if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
-        throw py::type_error("progress must be a callable taking the finished fraction, or None");
+    check_progress(progress);
     Mesh mesh = mesh_from_arrays(vertices, triangles);
     std::shared_ptr<KdTree> tree;
-    if (progress.is_none()) {
-        py::gil_scoped_release release;
-        tree = std::make_shared<KdTree>(builder.build(std::move(mesh)));
-        return tree;
-    }
-    BuildMonitor monitor;
-    try {
-        py::gil_scoped_release release;
-        run_polled([&] { tree = std::make_shared<KdTree>(builder.build(std::move(mesh), &monitor)); },
-                   [&] {
-                       py::gil_scoped_acquire acquire;
-                       try {
-                           if (!py::bool_(progress(monitor.fraction()))) monitor.cancel();
-                       } catch (...) {
-                           monitor.cancel();
-                           throw;
-                       }
-                       return !monitor.cancelled();
-                   });
-    } catch (const BuildCancelled&) {
-        raise_cancelled("kd-tree build cancelled by the progress callback");
-    }
-    py::bool_(progress(1.0));
+    build_with_progress(progress, "kd-tree build cancelled by the progress callback", [&](BuildMonitor* monitor) {
+        tree = std::make_shared<KdTree>(builder.build(std::move(mesh), monitor));
+    });
     return tree;
 }
 
