@@ -7,6 +7,8 @@
 
 #include "kdcast/brute_force.hpp"
 #include "kdcast/camera.hpp"
+#include "kdcast/instance_scene.hpp"
+#include "kdcast/instance_tree.hpp"
 #include "kdcast/kdtree.hpp"
 #include "kdcast/scene.hpp"
 #include "kdcast/shading.hpp"
@@ -74,6 +76,8 @@ constexpr double shadow_offset_relative = 1e-6;
 // Throws std::invalid_argument when the accelerator was not built from the scene's triangles
 // (a different count, or a sampled triangle whose corners differ).
 void check_same_geometry(const Scene& scene, const Mesh& accel_mesh);
+// The same for each mesh of an instanced scene, and its instance count when instance_object is given.
+void check_same_geometry(const InstanceScene& scene, const InstanceTree& accel);
 
 // Renders the image (everything outside the region is background). Returns false when the poll
 // cancelled it; the image is then partly rendered. Throws std::invalid_argument for bad settings.
@@ -81,5 +85,9 @@ bool render_image(const Scene& scene, const KdTree& accel, const Camera& camera,
                   ImageView image, const ProgressPoll& poll = {});
 bool render_image(const Scene& scene, const BruteForce& accel, const Camera& camera, const RenderSettings& settings,
                   ImageView image, const ProgressPoll& poll = {});
+// An instanced scene: shading normals through each instance's inverse transpose, shadow rays
+// through the top level. Only the watertight test (settings.triangle_test must be watertight).
+bool render_image(const InstanceScene& scene, const InstanceTree& accel, const Camera& camera,
+                  const RenderSettings& settings, ImageView image, const ProgressPoll& poll = {});
 
 }  // namespace kdcast

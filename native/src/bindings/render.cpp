@@ -7,6 +7,8 @@
 
 #include "choices.hpp"
 #include "common.hpp"
+#include "instance_handle.hpp"
+#include "kdcast/instance_scene.hpp"
 #include "kdcast/render.hpp"
 #include "kdcast/scene.hpp"
 
@@ -80,11 +82,17 @@ std::vector<float> nonnegative_values(const py::handle& obj, const char* name) {
     return out;
 }
 
-std::shared_ptr<Scene> make_scene(const py::handle& vertices, const py::handle& triangles,
-                                  const py::handle& triangle_object, const py::handle& object_diffuse,
-                                  const py::handle& object_specular, const py::handle& object_roughness,
-                                  const py::handle& vertex_normals) {
-    Mesh mesh = mesh_from_arrays(vertices, triangles);
+// Each element's object (triangle_object or instance_object) and the objects' materials: one per
+// object when any material array is given (they must agree on the object count), else one shared
+// grey. `count`: the elements there must be (-1: any); `per`: "triangle" or "instance".
+struct ObjectMaterials {
+    std::vector<std::uint32_t> object_of;  // empty: every element belongs to object 0
+    std::vector<Material> materials;
+};
+
+ObjectMaterials object_materials(const py::handle& element_object, const char* name, long long count, const char* per,
+                                 const char* letter, const py::handle& object_diffuse,
+                                 const py::handle& object_specular, const py::handle& object_roughness) {
     const std::vector<Vec3f> diffuse = colour_rows(object_diffuse, "object_diffuse");
     const std::vector<Vec3f> specular = colour_rows(object_specular, "object_specular");
     const std::vector<float> roughness = nonnegative_values(object_roughness, "object_roughness");
@@ -92,39 +100,40 @@ std::shared_ptr<Scene> make_scene(const py::handle& vertices, const py::handle& 
     // The object count comes from whichever material arrays are given; they must agree.
     long long objects = -1;
     std::string objects_from;
-    auto agree = [&](std::size_t rows, bool given, const char* name) {
+    auto agree = [&](std::size_t rows, bool given, const char* array) {
         if (!given) return;
         if (objects >= 0 && (long long)rows != objects)
-            throw py::value_error(std::string(name) + " has " + std::to_string(rows) + " rows but " + objects_from +
+            throw py::value_error(std::string(array) + " has " + std::to_string(rows) + " rows but " + objects_from +
                                   " has " + std::to_string(objects) + "; give one row per object");
         objects = (long long)rows;
-        objects_from = name;
+        objects_from = array;
     };
     agree(diffuse.size(), !object_diffuse.is_none(), "object_diffuse");
     agree(specular.size(), !object_specular.is_none(), "object_specular");
     agree(roughness.size(), !object_roughness.is_none(), "object_roughness");
 
-    std::vector<std::uint32_t> tri_object;
-    if (!triangle_object.is_none()) {
-        py::array a = as_array(triangle_object, "triangle_object");
-        require_kind(a, "triangle_object", "iu", "integer");
-        if (a.ndim() != 1 || std::size_t(a.shape(0)) != mesh.size())
-            throw py::value_error("triangle_object must have shape (" + std::to_string(mesh.size()) +
-                                  ",) (one object index per triangle), got " + shape_string(a));
+    ObjectMaterials out;
+    if (!element_object.is_none()) {
+        py::array a = as_array(element_object, name);
+        require_kind(a, name, "iu", "integer");
+        if (a.ndim() != 1 || (count >= 0 && (long long)a.shape(0) != count))
+            throw py::value_error(std::string(name) + " must have shape (" +
+                                  (count >= 0 ? std::to_string(count) : std::string(letter)) + ",) (one object index per " +
+                                  per + "), got " + shape_string(a));
         auto d = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>(a);
-        tri_object.resize(mesh.size());
+        out.object_of.resize(std::size_t(a.shape(0)));
         std::int64_t largest = -1;
-        for (std::size_t i = 0; i < tri_object.size(); ++i) {
+        for (std::size_t i = 0; i < out.object_of.size(); ++i) {
             const std::int64_t o = d.data()[i];
             if (o < 0 || (objects >= 0 && o >= objects))
-                throw py::value_error("triangle_object[" + std::to_string(i) + "] is " + std::to_string(o) +
+                throw py::value_error(std::string(name) + "[" + std::to_string(i) + "] is " + std::to_string(o) +
                                       ", outside [0, " + (objects >= 0 ? std::to_string(objects) + ") (" + objects_from +
                                                           " has one row per object)"
                                                                    : std::string("inf)")));
             if (o > std::int64_t(std::numeric_limits<std::int32_t>::max()))
-                throw py::value_error("triangle_object[" + std::to_string(i) + "] is too large");
+                throw py::value_error(std::string(name) + "[" + std::to_string(i) + "] is too large");
             largest = std::max(largest, o);
-            tri_object[i] = std::uint32_t(o);
+            out.object_of[i] = std::uint32_t(o);
         }
         if (objects < 0) objects = largest + 1;
     }
@@ -132,21 +141,87 @@ std::shared_ptr<Scene> make_scene(const py::handle& vertices, const py::handle& 
     // Without material arrays every object is the same grey: one shared material, however large
     // the object indices are.
     const bool any_material = !diffuse.empty() || !specular.empty() || !roughness.empty();
-    std::vector<Material> materials(any_material ? static_cast<std::size_t>(objects) : std::size_t(1));
-    for (std::size_t i = 0; i < materials.size(); ++i) {
-        if (!diffuse.empty()) materials[i].diffuse = diffuse[i];
-        if (!specular.empty()) materials[i].specular = specular[i];
-        if (!roughness.empty()) materials[i].shininess = roughness[i];
+    out.materials.resize(any_material ? static_cast<std::size_t>(objects) : std::size_t(1));
+    for (std::size_t i = 0; i < out.materials.size(); ++i) {
+        if (!diffuse.empty()) out.materials[i].diffuse = diffuse[i];
+        if (!specular.empty()) out.materials[i].specular = specular[i];
+        if (!roughness.empty()) out.materials[i].shininess = roughness[i];
     }
+    return out;
+}
 
-    std::vector<Vec3f> normals;
-    if (!vertex_normals.is_none()) {
-        normals = to_vec3f(finite_rows3(vertex_normals, "vertex_normals", "V"));
-        if (normals.size() != mesh.vertices().size())
-            throw py::value_error("vertex_normals must have one row per vertex: " + std::to_string(normals.size()) +
-                                  " rows for " + std::to_string(mesh.vertices().size()) + " vertices");
+std::vector<Vec3f> vertex_normals_arg(const py::handle& vertex_normals, std::size_t vertices) {
+    if (vertex_normals.is_none()) return {};
+    std::vector<Vec3f> normals = to_vec3f(finite_rows3(vertex_normals, "vertex_normals", "V"));
+    if (normals.size() != vertices)
+        throw py::value_error("vertex_normals must have one row per vertex: " + std::to_string(normals.size()) +
+                              " rows for " + std::to_string(vertices) + " vertices");
+    return normals;
+}
+
+std::shared_ptr<Scene> make_scene(const py::handle& vertices, const py::handle& triangles,
+                                  const py::handle& triangle_object, const py::handle& object_diffuse,
+                                  const py::handle& object_specular, const py::handle& object_roughness,
+                                  const py::handle& vertex_normals) {
+    Mesh mesh = mesh_from_arrays(vertices, triangles);
+    ObjectMaterials m = object_materials(triangle_object, "triangle_object", (long long)mesh.size(), "triangle", "F",
+                                         object_diffuse, object_specular, object_roughness);
+    std::vector<Vec3f> normals = vertex_normals_arg(vertex_normals, mesh.vertices().size());
+    return std::make_shared<Scene>(std::move(mesh), std::move(m.object_of), std::move(m.materials), std::move(normals));
+}
+
+// One entry of InstanceScene's meshes: a mapping with vertices, triangles and optionally
+// vertex_normals, or a (vertices, triangles[, vertex_normals]) sequence. Errors name the entry.
+void mesh_entry(const py::handle& entry, std::size_t k, std::vector<Mesh>& meshes,
+                std::vector<std::vector<Vec3f>>& normals) {
+    const std::string where = "meshes[" + std::to_string(k) + "]";
+    py::object vertices, triangles, vertex_normals = py::none();
+    if (py::isinstance<py::dict>(entry)) {
+        const auto d = py::reinterpret_borrow<py::dict>(entry);
+        for (const auto& item : d) {
+            const std::string key = py::str(item.first);
+            if (key != "vertices" && key != "triangles" && key != "vertex_normals")
+                throw py::value_error(where + " has an unknown key '" + key +
+                                      "' (expected 'vertices', 'triangles' and optionally 'vertex_normals')");
+        }
+        if (!d.contains("vertices") || !d.contains("triangles"))
+            throw py::value_error(where + " needs 'vertices' and 'triangles'");
+        vertices = d["vertices"];
+        triangles = d["triangles"];
+        if (d.contains("vertex_normals")) vertex_normals = d["vertex_normals"];
+    } else if (py::isinstance<py::sequence>(entry) && !py::isinstance<py::str>(entry) &&
+               (py::len(entry) == 2 || py::len(entry) == 3)) {
+        const auto seq = py::reinterpret_borrow<py::sequence>(entry);
+        vertices = seq[0];
+        triangles = seq[1];
+        if (py::len(entry) == 3) vertex_normals = seq[2];
+    } else {
+        throw py::type_error(where + " must be a dict(vertices=..., triangles=..., vertex_normals=...) or a "
+                                     "(vertices, triangles[, vertex_normals]) tuple, got " + type_name(entry));
     }
-    return std::make_shared<Scene>(std::move(mesh), std::move(tri_object), std::move(materials), std::move(normals));
+    try {
+        meshes.push_back(mesh_from_arrays(vertices, triangles));
+        normals.push_back(vertex_normals_arg(vertex_normals, meshes.back().vertices().size()));
+    } catch (const py::value_error& e) {
+        throw py::value_error(where + ": " + e.what());
+    } catch (const py::type_error& e) {
+        throw py::type_error(where + ": " + e.what());
+    }
+}
+
+std::shared_ptr<InstanceScene> make_instance_scene(const py::handle& meshes_obj, const py::handle& instance_object,
+                                                   const py::handle& object_diffuse, const py::handle& object_specular,
+                                                   const py::handle& object_roughness) {
+    if (meshes_obj.is_none() || !py::isinstance<py::iterable>(meshes_obj) || py::isinstance<py::str>(meshes_obj) ||
+        py::isinstance<py::dict>(meshes_obj))
+        throw py::type_error("meshes must be a sequence with one entry per unique mesh, got " + type_name(meshes_obj));
+    std::vector<Mesh> meshes;
+    std::vector<std::vector<Vec3f>> normals;
+    for (const py::handle entry : meshes_obj) mesh_entry(entry, meshes.size(), meshes, normals);
+    ObjectMaterials m = object_materials(instance_object, "instance_object", -1, "instance", "I", object_diffuse,
+                                         object_specular, object_roughness);
+    return std::make_shared<InstanceScene>(std::move(meshes), std::move(normals), std::move(m.object_of),
+                                           std::move(m.materials));
 }
 
 PixelRegion region_arg(const py::handle& obj, int width, int height) {
@@ -170,14 +245,29 @@ py::tuple render(const py::handle& scene_obj, const py::handle& accel, const py:
                  const py::handle& light_position, const py::handle& shading, bool shadows, bool smooth_normals,
                  const py::handle& region, const py::handle& threads, const py::handle& progress,
                  const py::handle& intersector, const py::handle& shadow_offset) {
-    if (!py::isinstance<Scene>(scene_obj))
-        throw py::type_error("scene must be a kdcast.Scene, got " + type_name(scene_obj));
-    const auto scene = scene_obj.cast<std::shared_ptr<Scene>>();
+    if (!py::isinstance<Scene>(scene_obj) && !py::isinstance<InstanceScene>(scene_obj))
+        throw py::type_error("scene must be a kdcast.Scene or kdcast.InstanceScene, got " + type_name(scene_obj));
     std::shared_ptr<KdTree> tree;
     std::shared_ptr<BruteForce> brute;
+    std::shared_ptr<const InstanceTree> instances;  // the tree as it is now: a later update() leaves it alone
     if (py::isinstance<KdTree>(accel)) tree = accel.cast<std::shared_ptr<KdTree>>();
     else if (py::isinstance<BruteForce>(accel)) brute = accel.cast<std::shared_ptr<BruteForce>>();
-    else throw py::type_error("accel must be a kdcast.KdTree or kdcast.BruteForce, got " + type_name(accel));
+    else if (py::isinstance<InstanceTreeHandle>(accel)) instances = accel.cast<std::shared_ptr<InstanceTreeHandle>>()->get();
+    else
+        throw py::type_error("accel must be a kdcast.KdTree or kdcast.BruteForce (or a kdcast.InstanceTree, with a "
+                             "kdcast.InstanceScene), got " + type_name(accel));
+    std::shared_ptr<Scene> scene;
+    std::shared_ptr<InstanceScene> instance_scene;
+    if (instances) {
+        if (!py::isinstance<InstanceScene>(scene_obj))
+            throw py::type_error("an InstanceTree renders a kdcast.InstanceScene, got " + type_name(scene_obj));
+        instance_scene = scene_obj.cast<std::shared_ptr<InstanceScene>>();
+    } else {
+        if (!py::isinstance<Scene>(scene_obj))
+            throw py::type_error("scene must be a kdcast.Scene (a kdcast.InstanceScene goes with a kdcast.InstanceTree), got " +
+                                 type_name(scene_obj));
+        scene = scene_obj.cast<std::shared_ptr<Scene>>();
+    }
 
     const long long width = integer_arg(width_obj, "width"), height = integer_arg(height_obj, "height");
     if (width < 1 || height < 1 || width > max_image_side || height > max_image_side)
@@ -193,8 +283,13 @@ py::tuple render(const py::handle& scene_obj, const py::handle& accel, const py:
                                         "'fixed': 1e-3 along L only)");
     settings.shadows = shadows;
     settings.smooth_normals = smooth_normals;
-    if (smooth_normals && !scene->has_vertex_normals())
+    if (smooth_normals && scene && !scene->has_vertex_normals())
         throw py::value_error("smooth_normals=True needs a Scene built with vertex_normals");
+    if (smooth_normals && instance_scene && !instance_scene->has_vertex_normals())
+        throw py::value_error("smooth_normals=True needs an InstanceScene with vertex_normals on at least one mesh");
+    if (instances && settings.triangle_test != TriangleTest::watertight)
+        throw py::value_error("an InstanceTree traces with the watertight test only: intersector must be 'watertight', got '" +
+                              std::string(name_of(triangle_tests, settings.triangle_test)) + "'");
     settings.light_position = point_arg(light_position, "light_position");
     settings.region = region_arg(region, int(width), int(height));
     settings.threads = threads_arg(threads);
@@ -210,7 +305,8 @@ py::tuple render(const py::handle& scene_obj, const py::handle& accel, const py:
         }
     }();
     try {
-        check_same_geometry(*scene, tree ? tree->mesh() : brute->mesh());
+        if (instances) check_same_geometry(*instance_scene, *instances);
+        else check_same_geometry(*scene, tree ? tree->mesh() : brute->mesh());
     } catch (const std::invalid_argument& e) {
         throw py::value_error(e.what());
     }
@@ -241,8 +337,9 @@ py::tuple render(const py::handle& scene_obj, const py::handle& accel, const py:
         py::gil_scoped_release release;
         const auto start = std::chrono::steady_clock::now();
         try {
-            completed = tree ? render_image(*scene, *tree, camera, settings, view, poll)
-                             : render_image(*scene, *brute, camera, settings, view, poll);
+            completed = instances ? render_image(*instance_scene, *instances, camera, settings, view, poll)
+                        : tree    ? render_image(*scene, *tree, camera, settings, view, poll)
+                                  : render_image(*scene, *brute, camera, settings, view, poll);
         } catch (const CallbackRaised&) {
             callback_raised = true;
         }
@@ -279,6 +376,30 @@ void bind_render(py::module_& m) {
                    std::to_string(s.object_count()) + " objects" + (s.has_vertex_normals() ? ", vertex normals>" : ">");
         });
 
+    py::class_<InstanceScene, std::shared_ptr<InstanceScene>>(m, "InstanceScene",
+        "Unique meshes and per-instance materials for kdcast.render with a kdcast.InstanceTree.\n\n"
+        "InstanceScene(meshes, instance_object=None, object_diffuse=None, object_specular=None,\n"
+        "              object_roughness=None)\n\n"
+        "meshes: one entry per unique mesh, in the InstanceTree's order and object space: a dict with\n"
+        "'vertices' (V,3) and 'triangles' (F,3) (the arrays its KdTree was built from) and optionally\n"
+        "'vertex_normals' (V,3), or a (vertices, triangles[, vertex_normals]) tuple. instance_object (I,) int:\n"
+        "each instance's object, whose material it is drawn with (object_diffuse (O,3), object_specular (O,3),\n"
+        "object_roughness (O,) as in kdcast.Scene); without it every instance belongs to object 0. The\n"
+        "transforms are the InstanceTree's when rendering: points map by them, shading normals by their\n"
+        "inverse transpose. With smooth_normals, meshes without vertex_normals shade flat.")
+        .def(py::init(&make_instance_scene), py::arg("meshes"), py::arg("instance_object") = py::none(),
+             py::arg("object_diffuse") = py::none(), py::arg("object_specular") = py::none(),
+             py::arg("object_roughness") = py::none())
+        .def_property_readonly("mesh_count", &InstanceScene::mesh_count)
+        .def_property_readonly("instance_count", &InstanceScene::instance_count,
+                               "instance_object's length (0 when it was not given)")
+        .def_property_readonly("object_count", &InstanceScene::object_count)
+        .def_property_readonly("has_vertex_normals", &InstanceScene::has_vertex_normals)
+        .def("__repr__", [](const InstanceScene& s) {
+            return "<kdcast.InstanceScene " + std::to_string(s.mesh_count()) + " meshes, " +
+                   std::to_string(s.object_count()) + " objects" + (s.has_vertex_normals() ? ", vertex normals>" : ">");
+        });
+
     m.def("render", &render, py::arg("scene"), py::arg("accel"), py::arg("view_inverse"), py::arg("projection_inverse"),
           py::arg("width"), py::arg("height"), py::arg("light_position"), py::kw_only(),
           py::arg("shading") = name_of(shading_models, defaults.shading), py::arg("shadows") = defaults.shadows,
@@ -287,7 +408,8 @@ void bind_render(py::module_& m) {
           py::arg("intersector") = name_of(triangle_tests, defaults.triangle_test),
           py::arg("shadow_offset") = name_of(shadow_offsets, defaults.shadow_offset),
           "Ray-cast an image: returns (image, seconds), image float32 (height, width, 3) with row 0 at the bottom.\n\n"
-          "accel: a KdTree or BruteForce built from the scene's vertices and triangles. view_inverse and\n"
+          "accel: a KdTree or BruteForce built from the scene's vertices and triangles, or an InstanceTree\n"
+          "with an InstanceScene of the same meshes (watertight intersector only). view_inverse and\n"
           "projection_inverse: 4x4 (Blender: view_matrix.inverted(), window_matrix.inverted()).\n"
           "shading 'simple' ((0.5 + |N.L|) Kd) or 'brdf' (Blinn-Phong microfacet with Schlick Fresnel);\n"
           "shadows: occlusion rays towards the light; smooth_normals: interpolate the scene's vertex normals.\n"

@@ -5,14 +5,16 @@
 #include <atomic>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 #include "kdcast/packet_traversal.hpp"
 #include "kdcast/parallel.hpp"
 
 namespace kdcast {
 
-void check_same_geometry(const Scene& scene, const Mesh& accel_mesh) {
-    const Mesh& mesh = scene.mesh();
+namespace {
+
+void check_same_mesh(const Mesh& mesh, const Mesh& accel_mesh) {
     if (mesh.size() != accel_mesh.size() || mesh.vertices().size() != accel_mesh.vertices().size())
         throw std::invalid_argument("accel was built from " + std::to_string(accel_mesh.vertices().size()) +
                                     " vertices and " + std::to_string(accel_mesh.size()) +
@@ -34,12 +36,115 @@ void check_same_geometry(const Scene& scene, const Mesh& accel_mesh) {
     }
 }
 
+}  // namespace
+
+void check_same_geometry(const Scene& scene, const Mesh& accel_mesh) { check_same_mesh(scene.mesh(), accel_mesh); }
+
+void check_same_geometry(const InstanceScene& scene, const InstanceTree& accel) {
+    if (scene.mesh_count() != accel.mesh_count())
+        throw std::invalid_argument("the InstanceTree has " + std::to_string(accel.mesh_count()) +
+                                    " meshes, the InstanceScene " + std::to_string(scene.mesh_count()) +
+                                    "; give both the same meshes in the same order");
+    if (scene.instance_count() != 0 && scene.instance_count() != accel.instance_count())
+        throw std::invalid_argument("the InstanceTree has " + std::to_string(accel.instance_count()) +
+                                    " instances, the InstanceScene's instance_object " +
+                                    std::to_string(scene.instance_count()) + "; give one object per instance");
+    for (std::size_t k = 0; k < scene.mesh_count(); ++k) {
+        try {
+            check_same_mesh(scene.mesh(k), accel.mesh(k).mesh());
+        } catch (const std::invalid_argument& e) {
+            throw std::invalid_argument("mesh " + std::to_string(k) + ": " + e.what());
+        }
+    }
+}
+
 namespace {
 
-template <class Test>
+// What shading asks of a hit, in world space.
+struct SurfacePoint {
+    const Material* material = nullptr;
+    Vec3d position;          // on the triangle, in double
+    Vec3d geometric_normal;  // unit (zero for a degenerate triangle, which is never hit)
+    Vec3d shading_normal;    // the interpolated vertex normals, unit, where smooth; else geometric
+    double magnitude = 0.0;  // largest |coordinate| of the position and of the triangle's corners
+};
+
+// The surfaces of one triangle soup: a Scene traced with a KdTree or BruteForce.
+class SoupSurfaces {
+public:
+    SoupSurfaces(const Scene& scene, bool smooth) : scene_(scene), smooth_(smooth) {}
+
+    double extent() const { return scene_.extent(); }
+
+    template <class Real>
+    SurfacePoint at(const HitT<Real>& hit) const {
+        const std::size_t tri = std::size_t(hit.triangle);
+        SurfacePoint s;
+        s.material = &scene_.material_of(tri);
+        s.position = scene_.point_on(tri, double(hit.u), double(hit.v));
+        s.geometric_normal = Vec3d(scene_.geometric_normal(tri));
+        s.shading_normal = smooth_ ? scene_.shading_normal(tri, double(hit.u), double(hit.v)) : s.geometric_normal;
+        const TriangleVertices& c = scene_.mesh().corners(tri);
+        s.magnitude = std::max({max_component(abs(s.position)), double(max_component(abs(c.p0))),
+                                double(max_component(abs(c.p1))), double(max_component(abs(c.p2)))});
+        return s;
+    }
+
+private:
+    const Scene& scene_;
+    const bool smooth_;
+};
+
+// The surfaces of an instanced scene: each hit's mesh in object space, moved to world space by its
+// instance's transform. Points map by the transform, normals by its inverse transpose; a mirroring
+// transform (negative determinant) also flips the winding, so the geometric normal is flipped
+// back to what the flattened triangle's corners give.
+class InstanceSurfaces {
+public:
+    InstanceSurfaces(const InstanceScene& scene, const InstanceTree& tree, bool smooth)
+        : scene_(scene), tree_(tree), smooth_(smooth) {
+        const BBox3f& b = tree.world_bounds();
+        extent_ = b.empty() ? 0.0 : double(max_component(b.extent()));
+    }
+
+    // Of the instances' world boxes, which bound the flattened scene's triangles closely.
+    double extent() const { return extent_; }
+
+    SurfacePoint at(const InstanceHit& hit) const {
+        const std::size_t instance = std::size_t(hit.instance), tri = std::size_t(hit.triangle);
+        const std::size_t mesh = tree_.mesh_of(instance);
+        const Affine3& to_world = tree_.to_world(instance);
+        const Affine3& to_object = tree_.to_object(instance);
+        SurfacePoint s;
+        s.material = &scene_.material_of(instance);
+        s.position = to_world.point(scene_.point_on(mesh, tri, double(hit.u), double(hit.v)));
+        const double handedness = to_world.determinant() < 0.0 ? -1.0 : 1.0;
+        s.geometric_normal =
+            normalize(to_object.transposed_vector(Vec3d(scene_.geometric_normal(mesh, tri)))) * handedness;
+        s.shading_normal = s.geometric_normal;
+        if (smooth_) {
+            const Vec3d n = to_object.transposed_vector(scene_.interpolated_normal(mesh, tri, double(hit.u), double(hit.v)));
+            const double len = length(n);
+            if (len > 1e-12) s.shading_normal = n / len;
+        }
+        const TriangleVertices& c = scene_.mesh(mesh).corners(tri);
+        s.magnitude = std::max({max_component(abs(s.position)), max_component(abs(to_world.point(Vec3d(c.p0)))),
+                                max_component(abs(to_world.point(Vec3d(c.p1)))),
+                                max_component(abs(to_world.point(Vec3d(c.p2))))});
+        return s;
+    }
+
+private:
+    const InstanceScene& scene_;
+    const InstanceTree& tree_;
+    const bool smooth_;
+    double extent_ = 0.0;
+};
+
+template <class Test, class Surfaces>
 class PixelShader {
 public:
-    PixelShader(const Scene& scene, const RenderSettings& settings) : scene_(scene), settings_(settings) {}
+    PixelShader(const Surfaces& surfaces, const RenderSettings& settings) : surfaces_(surfaces), settings_(settings) {}
 
     using Real = typename Test::Real;
 
@@ -52,24 +157,24 @@ public:
         RayT<Real> shadow_ray;
     };
 
-    Surface prepare(const RayT<Real>& ray, const HitT<Real>& hit) const {
+    template <class HitType>
+    Surface prepare(const RayT<Real>& ray, const HitType& hit) const {
         Surface s;
-        const std::size_t tri = std::size_t(hit.triangle);
-        s.material = &scene_.material_of(tri);
-        const Vec3d p = scene_.point_on(tri, double(hit.u), double(hit.v));
+        const SurfacePoint point = surfaces_.at(hit);
+        s.material = point.material;
+        const Vec3d& p = point.position;
         const Vec3d to_light = settings_.light_position - p;
         const double light_distance = length(to_light);
         // A light exactly on the surface lights nothing in particular; keep the ambient term.
         s.l = light_distance > 0.0 ? to_light / light_distance : Vec3d(0.0, 0.0, 0.0);
-        s.n = settings_.smooth_normals ? scene_.shading_normal(tri, double(hit.u), double(hit.v))
-                                       : Vec3d(scene_.geometric_normal(tri));
+        s.n = point.shading_normal;
         if (settings_.shading == ShadingModel::brdf) {
             s.v = -Vec3d(ray.direction);
             if (dot(s.n, s.v) < 0.0) s.n = -s.n;
         }
         // Only a lit surface can be shadowed: under the BRDF, skip the ray when N·L says dark.
         const bool may_be_lit = settings_.shading == ShadingModel::simple || dot(s.n, s.l) > 0.0;
-        s.wants_shadow_ray = settings_.shadows && may_be_lit && shadow_ray(tri, p, s.l, light_distance, s.shadow_ray);
+        s.wants_shadow_ray = settings_.shadows && may_be_lit && shadow_ray(point, s.l, light_distance, s.shadow_ray);
         return s;
     }
 
@@ -83,17 +188,15 @@ private:
     // moving along L alone would not clear the surface under grazing light. ShadowOffset::fixed
     // does just that, the course's p + 1e-3 L, so the benchmark can count what it costs.
     // False when there is nothing to trace (the light sits on the surface).
-    bool shadow_ray(std::size_t tri, const Vec3d& p, const Vec3d& l, double light_distance, RayT<Real>& ray) const {
+    bool shadow_ray(const SurfacePoint& point, const Vec3d& l, double light_distance, RayT<Real>& ray) const {
+        const Vec3d& p = point.position;
         if (!(light_distance > 0.0)) return false;
         if (settings_.shadow_offset == ShadowOffset::fixed)
             return ray_towards_light(p + l * shadow_offset_along_light, shadow_offset_along_light, ray);
-        const TriangleVertices& c = scene_.mesh().corners(tri);
-        const double magnitude = std::max({max_component(abs(p)), double(max_component(abs(c.p0))),
-                                           double(max_component(abs(c.p1))), double(max_component(abs(c.p2)))});
-        const double off_surface = shadow_offset_relative * magnitude;
+        const double off_surface = shadow_offset_relative * point.magnitude;
         const double along_light =
-            std::max(shadow_offset_along_light * std::min(1.0, scene_.extent()), off_surface);
-        const Vec3d ng(scene_.geometric_normal(tri));
+            std::max(shadow_offset_along_light * std::min(1.0, surfaces_.extent()), off_surface);
+        const Vec3d& ng = point.geometric_normal;
         const double side = dot(ng, l) >= 0.0 ? 1.0 : -1.0;
         return ray_towards_light(p + l * along_light + ng * (side * off_surface), along_light, ray);
     }
@@ -112,7 +215,7 @@ private:
         return true;
     }
 
-    const Scene& scene_;
+    const Surfaces& surfaces_;
     const RenderSettings& settings_;
 };
 
@@ -143,19 +246,35 @@ PixelRegion resolve_region(const RenderSettings& settings, const Camera& camera)
     return r;
 }
 
-template <class Accel, class Test>
-bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, const RenderSettings& settings,
-                  ImageView image, const ProgressPoll& poll) {
-    using Real = typename Test::Real;
+// The accelerator's batches: packets where it has them (intersect_rays / occluded_rays).
+template <class Test, class Accel, class HitType>
+void closest_hits(const Accel& accel, const RayT<typename Test::Real>* rays, std::size_t n, HitType* hits) {
+    if constexpr (std::is_same_v<Accel, InstanceTree>) intersect_rays(accel, rays, n, hits);
+    else intersect_rays<Test>(accel, rays, n, hits);
+}
+template <class Test, class Accel>
+void any_hits(const Accel& accel, const RayT<typename Test::Real>* rays, std::size_t n, bool* occluded) {
+    if constexpr (std::is_same_v<Accel, InstanceTree>) occluded_rays(accel, rays, n, occluded);
+    else occluded_rays<Test>(accel, rays, n, occluded);
+}
+
+void check_settings(const RenderSettings& settings, const Camera& camera, const ImageView& image,
+                    bool has_vertex_normals, const char* scene_kind) {
     if (image.width != camera.width() || image.height != camera.height())
         throw std::invalid_argument("image and camera sizes differ");
-    if (settings.smooth_normals && !scene.has_vertex_normals())
-        throw std::invalid_argument("smooth_normals needs a Scene with vertex_normals");
+    if (settings.smooth_normals && !has_vertex_normals)
+        throw std::invalid_argument(std::string("smooth_normals needs a ") + scene_kind + " with vertex_normals");
     if (settings.tile_size < 1) throw std::invalid_argument("tile_size must be >= 1");
     for (int k = 0; k < 3; ++k)
         if (!std::isfinite(settings.light_position[k]))
             throw std::invalid_argument("light_position has a NaN or infinite coordinate");
-    check_same_geometry(scene, accel.mesh());
+}
+
+// HitType: what the accelerator reports (HitT, or InstanceHit), which Surfaces turns into a point.
+template <class Accel, class Test, class HitType, class Surfaces>
+bool render_tiles(const Surfaces& surfaces_of, const Accel& accel, const Camera& camera, const RenderSettings& settings,
+                  ImageView image, const ProgressPoll& poll) {
+    using Real = typename Test::Real;
 
     const PixelRegion region = resolve_region(settings, camera);
     fill_background(image, region, settings.background);
@@ -166,8 +285,8 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
     const std::size_t tile_count = tiles_x * tiles_y;
     const double total_pixels = double(region.pixels());
 
-    using Shader = PixelShader<Test>;
-    const Shader shader(scene, settings);
+    using Shader = PixelShader<Test, Surfaces>;
+    const Shader shader(surfaces_of, settings);
     std::atomic<long long> pixels_done{0};
     std::atomic<bool> cancelled{false};
 
@@ -178,10 +297,10 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
     auto render_block = [&](int bx, int by, int bw, int bh) {
         const int n = bw * bh;
         RayT<Real> rays[packet_size];
-        HitT<Real> hits[packet_size];
+        HitType hits[packet_size];
         for (int j = 0; j < bh; ++j)
             for (int i = 0; i < bw; ++i) rays[j * bw + i] = camera.primary_ray<Real>(bx + i, by + j);
-        intersect_rays<Test>(accel, rays, std::size_t(n), hits);
+        closest_hits<Test>(accel, rays, std::size_t(n), hits);
 
         typename Shader::Surface surfaces[packet_size];
         RayT<Real> shadow_rays[packet_size];
@@ -197,7 +316,7 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
         }
         if (shadow_count > 0) {
             bool occluded[packet_size];
-            occluded_rays<Test>(accel, shadow_rays, std::size_t(shadow_count), occluded);
+            any_hits<Test>(accel, shadow_rays, std::size_t(shadow_count), occluded);
             for (int i = 0; i < shadow_count; ++i) dark[shadow_pixel[i]] = occluded[i];
         }
 
@@ -255,10 +374,15 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
 template <class Accel>
 bool render_with_test(const Scene& scene, const Accel& accel, const Camera& camera, const RenderSettings& settings,
                       ImageView image, const ProgressPoll& poll) {
+    check_settings(settings, camera, image, scene.has_vertex_normals(), "Scene");
+    check_same_geometry(scene, accel.mesh());
+    const SoupSurfaces surfaces(scene, settings.smooth_normals);
     switch (settings.triangle_test) {
-        case TriangleTest::fast: return render_tiles<Accel, MollerTrumboreTest>(scene, accel, camera, settings, image, poll);
-        case TriangleTest::float64: return render_tiles<Accel, Float64Test>(scene, accel, camera, settings, image, poll);
-        default: return render_tiles<Accel, WatertightTest>(scene, accel, camera, settings, image, poll);
+        case TriangleTest::fast:
+            return render_tiles<Accel, MollerTrumboreTest, Hit>(surfaces, accel, camera, settings, image, poll);
+        case TriangleTest::float64:
+            return render_tiles<Accel, Float64Test, Hit64>(surfaces, accel, camera, settings, image, poll);
+        default: return render_tiles<Accel, WatertightTest, Hit>(surfaces, accel, camera, settings, image, poll);
     }
 }
 
@@ -272,6 +396,16 @@ bool render_image(const Scene& scene, const KdTree& accel, const Camera& camera,
 bool render_image(const Scene& scene, const BruteForce& accel, const Camera& camera, const RenderSettings& settings,
                   ImageView image, const ProgressPoll& poll) {
     return render_with_test(scene, accel, camera, settings, image, poll);
+}
+
+bool render_image(const InstanceScene& scene, const InstanceTree& accel, const Camera& camera,
+                  const RenderSettings& settings, ImageView image, const ProgressPoll& poll) {
+    check_settings(settings, camera, image, scene.has_vertex_normals(), "InstanceScene");
+    if (settings.triangle_test != TriangleTest::watertight)
+        throw std::invalid_argument("an InstanceTree traces with the watertight test only");
+    check_same_geometry(scene, accel);
+    const InstanceSurfaces surfaces(scene, accel, settings.smooth_normals);
+    return render_tiles<InstanceTree, WatertightTest, InstanceHit>(surfaces, accel, camera, settings, image, poll);
 }
 
 }  // namespace kdcast
