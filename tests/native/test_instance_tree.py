@@ -143,6 +143,36 @@ def test_hit_point_is_on_the_world_ray_and_the_instance_triangle(case):
     assert np.all(np.abs(on_triangle - on_ray).max(axis=1) <= tolerance)
 
 
+@given(case=instanced_scenes(max_rays=1), data=st.data())
+def test_packets_give_the_single_ray_hits(case, data):
+    """Coherent rays go through the tree 16 at a time (the top level as one packet, each mesh as
+    KdTree's packets); every lane's answer is the one a ray alone gets, bit for bit."""
+    if not len(case["corners"]):
+        return
+    rng = case["rng"]
+    lo, hi = case["corners"].reshape(-1, 3).min(0), case["corners"].reshape(-1, 3).max(0)
+    centre = (lo + hi) / 2
+    eye = centre + geometry.random_directions(rng, 1)[0] * 2.5 * max(np.max(hi - lo), 1e-3)
+    fov = data.draw(st.sampled_from([40.0, 5.0, 90.0]))
+    o1, d1 = geometry.camera_rays(eye, centre, 16, 12, fov)              # primary rays: one origin
+    points = case["corners"][rng.integers(0, len(case["corners"]), 96)].mean(axis=1)
+    light = centre + np.array([0.3, -0.4, 1.0]) * np.max(hi - lo) * 2
+    o2 = points.astype(np.float32)                                       # shadow rays: one target
+    d2 = (light - points).astype(np.float32)
+    origins, directions = np.concatenate([o1, o2]), np.concatenate([d1, d2])
+    t_max = np.where(rng.random(len(origins)) < 0.5, np.inf, rng.uniform(0.5, 3.0, len(origins))).astype(np.float32)
+    t_min = np.where(rng.random(len(origins)) < 0.8, 0.0, 1e-3).astype(np.float32)
+    tree = build(case)
+    together = tree.intersect(origins, directions, t_min=t_min, t_max=t_max)
+    occluded = tree.occluded(origins, directions, t_max, t_min=t_min)
+    for i in range(len(origins)):
+        alone = tree.intersect(origins[i:i + 1], directions[i:i + 1], t_min=t_min[i:i + 1], t_max=t_max[i:i + 1])
+        for name in ("t", "triangle", "instance", "u", "v"):
+            assert np.array_equal(getattr(alone, name), getattr(together, name)[i:i + 1]), (i, name)
+        assert tree.occluded(origins[i:i + 1], directions[i:i + 1], t_max[i:i + 1], t_min=t_min[i:i + 1])[0] == \
+            occluded[i], i
+
+
 def test_a_hit_is_the_flattened_trees_hit():
     """Against a KdTree over the flattened float32 soup: the same instance and triangle wherever the
     ray is clearly inside a triangle, t within a few float32 ulps."""

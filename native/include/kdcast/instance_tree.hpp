@@ -34,6 +34,51 @@ struct NoTraversalCounters {
     void instance_entered() {}  // an instance's box was hit and its mesh traversed
 };
 
+// Per-ray constants of the top level's traversal, as KdTree's ray set-up: 1 / direction and the
+// rounding bound of a plane distance per axis (see KdTree::ray_setup), and the slab test of a box.
+// The single-ray and the packet traversal share it, so both visit the same nodes and boxes.
+struct TopRay {
+    float origin[3], direction[3], inverse[3], error[3];
+    float max_error;
+
+    TopRay() = default;
+    TopRay(const Ray& ray, const BBox3f& bounds) {
+        const float extent = std::max(max_component(abs(bounds.lower)), max_component(abs(bounds.upper)));
+        for (int a = 0; a < 3; ++a) {
+            origin[a] = ray.origin[a];
+            direction[a] = ray.direction[a];
+            inverse[a] = 1.0f / direction[a];
+            error[a] = direction[a] == 0.0f ? 0.0f : slack * (extent + std::abs(origin[a])) * std::abs(inverse[a]);
+        }
+        max_error = std::max(error[0], std::max(error[1], error[2]));
+    }
+
+    // The ray's segment inside `box`, widened by the slab test's rounding, clipped to [lo, hi];
+    // false when empty. `entry` is the unwidened entry, where an instance's ray starts.
+    bool slab(const BBox3f& box, float lo, float hi, float& t0, float& t1, float& entry) const {
+        t0 = -std::numeric_limits<float>::infinity();
+        t1 = std::numeric_limits<float>::infinity();
+        for (int a = 0; a < 3; ++a) {
+            float tn = (box.lower[a] - origin[a]) * inverse[a];
+            float tf = (box.upper[a] - origin[a]) * inverse[a];
+            if (tn > tf) std::swap(tn, tf);
+            // NaN from 0 * inf (origin on a slab face of an axis-parallel ray) keeps the old value.
+            if (tn > t0) t0 = tn;
+            if (tf < t1) t1 = tf;
+        }
+        entry = t0;
+        const float widen = slack * std::max(std::abs(t0), std::abs(t1)) + max_error;
+        t0 = std::max(lo, t0 - widen);
+        t1 = std::min(hi, t1 + widen);
+        return t0 <= t1;
+    }
+
+    // The rounding allowance of a plane distance t_plane along the ray (as KdTree's traversal).
+    float plane_slack(float t_plane, int axis) const { return slack * std::abs(t_plane) + error[axis]; }
+
+    static constexpr float slack = KdTree::relative_slack<float>();
+};
+
 struct InstanceTreeStats {
     std::size_t instances = 0, meshes = 0;
     std::size_t unique_triangles = 0;     // over the meshes, each counted once
@@ -114,6 +159,12 @@ private:
 
     template <bool AnyHit, class Counters>
     bool traverse(const Ray& ray, InstanceHit* hit, Counters& counters) const;
+    // Up to 16 rays whose directions share every sign (none zero) through the top level together;
+    // each lane gets what traverse() gives it (instance_packet.cpp).
+    template <bool AnyHit>
+    void trace_packet(const Ray* rays, int count, InstanceHit* hits, bool* occluded) const;
+    friend void intersect_rays(const InstanceTree&, const Ray*, std::size_t, InstanceHit*);
+    friend void occluded_rays(const InstanceTree&, const Ray*, std::size_t, bool*);
 
     std::shared_ptr<const Shared> shared_;
     SweepConfig config_;
@@ -133,6 +184,7 @@ struct ObjectRay {
     Ray ray;
     double base = 0.0, scale = 1.0;
 
+    ObjectRay() = default;
     // t_upper: the world interval's end (the closest hit so far); rounded outward for the closest
     // hit (a hit just past it is then discarded by the caller, who compares in world units) and
     // inward for any hit. The start is rounded inward, so no hit before ray.tmin is reported.
@@ -141,8 +193,24 @@ struct ObjectRay {
     float world_t(float t_local) const { return float(base + double(t_local) * scale); }
 };
 
-// Batches the renderer and the bindings trace: one ray at a time through the top level, each
-// mesh through KdTree's own single-ray entry.
+// Keeps the nearer of `best` and a mesh hit at world t: ties go to the lower instance, then the
+// lower triangle (the flattened scene's lower index). A hit past best.t (the outward rounding of
+// ObjectRay's end) is no better.
+inline void offer(InstanceHit& best, float t, std::int32_t instance, const Hit& h) {
+    const bool better = !best.found() || t < best.t ||
+                        (t == best.t && (instance < best.instance || (instance == best.instance && h.triangle < best.triangle)));
+    if (t <= best.t && better) {
+        best.t = t;
+        best.triangle = h.triangle;
+        best.instance = instance;
+        best.u = h.u;
+        best.v = h.v;
+    }
+}
+
+// Batches the renderer and the bindings trace: 16 coherent rays at a time through the top level as
+// one packet, the rays entering one instance through its mesh as KdTree's ray packets
+// (intersect_rays); what cannot share a packet one ray at a time. Same hits either way.
 void intersect_rays(const InstanceTree& tree, const Ray* rays, std::size_t count, InstanceHit* hits);
 void occluded_rays(const InstanceTree& tree, const Ray* rays, std::size_t count, bool* occluded);
 
@@ -151,40 +219,9 @@ void occluded_rays(const InstanceTree& tree, const Ray* rays, std::size_t count,
 template <bool AnyHit, class Counters>
 bool InstanceTree::traverse(const Ray& ray, InstanceHit* hit, Counters& counters) const {
     if (top_.refs().empty()) return false;
-    // Ray set-up and root clip as KdTree's (see KdTree::ray_setup for the slack).
-    const BBox3f& bounds = top_.bounds();
-    Vec3f inv_dir(1.0f / ray.direction.x, 1.0f / ray.direction.y, 1.0f / ray.direction.z);
-    const float extent = std::max(max_component(abs(bounds.lower)), max_component(abs(bounds.upper)));
-    constexpr float rel = KdTree::relative_slack<float>();
-    float error[3], origin[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
-    const float direction[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-    const float inverse[3] = {inv_dir.x, inv_dir.y, inv_dir.z};
-    for (int a = 0; a < 3; ++a)
-        error[a] = direction[a] == 0.0f ? 0.0f : rel * (extent + std::abs(origin[a])) * std::abs(inverse[a]);
-    const float max_error = std::max(error[0], std::max(error[1], error[2]));
-
-    // The ray's segment inside `box`, widened by the rounding of the slab test; false when it
-    // misses the segment [lo, hi]. `entry` is the unwidened entry (where the instance ray starts).
-    auto slab = [&](const BBox3f& box, float lo, float hi, float& t0, float& t1, float& entry) {
-        t0 = -std::numeric_limits<float>::infinity();
-        t1 = std::numeric_limits<float>::infinity();
-        for (int a = 0; a < 3; ++a) {
-            float tn = (box.lower[a] - origin[a]) * inverse[a];
-            float tf = (box.upper[a] - origin[a]) * inverse[a];
-            if (tn > tf) std::swap(tn, tf);
-            // NaN from 0 * inf (origin on a slab face of an axis-parallel ray) keeps the old value.
-            if (tn > t0) t0 = tn;
-            if (tf < t1) t1 = tf;
-        }
-        entry = t0;
-        const float slack = rel * std::max(std::abs(t0), std::abs(t1)) + max_error;
-        t0 = std::max(lo, t0 - slack);
-        t1 = std::min(hi, t1 + slack);
-        return t0 <= t1;
-    };
-
+    const TopRay r(ray, top_.bounds());
     float t_enter, t_exit, unused;
-    if (!slab(bounds, ray.tmin, ray.tmax, t_enter, t_exit, unused)) return false;
+    if (!r.slab(top_.bounds(), ray.tmin, ray.tmax, t_enter, t_exit, unused)) return false;
 
     // Instances recently entered: one straddling several leaves is traversed once per ray. Safe for
     // the closest hit too: its first traversal already searched up to a t_max no smaller than now.
@@ -210,7 +247,7 @@ bool InstanceTree::traverse(const Ray& ray, InstanceHit* hit, Counters& counters
             // As KdTree's traversal: the near child first, both when the plane is inside [t0, t1].
             const int axis = node.split_axis();
             const float split = node.split_position();
-            const float o = origin[axis], dir = direction[axis];
+            const float o = r.origin[axis], dir = r.direction[axis];
             const std::uint32_t below = node_index + 1, above = node.above_child();
             if (dir == 0.0f) {
                 if (o < split) node_index = below;
@@ -221,10 +258,10 @@ bool InstanceTree::traverse(const Ray& ray, InstanceHit* hit, Counters& counters
                 }
                 continue;
             }
-            const float t_plane = (split - o) * inverse[axis];
+            const float t_plane = (split - o) * r.inverse[axis];
             const std::uint32_t first = dir > 0.0f ? below : above;
             const std::uint32_t second = dir > 0.0f ? above : below;
-            const float slack = rel * std::abs(t_plane) + error[axis];
+            const float slack = r.plane_slack(t_plane, axis);
             if (t_plane > t1 + slack) {
                 node_index = first;
             } else if (t_plane < t0 - slack) {
@@ -247,34 +284,25 @@ bool InstanceTree::traverse(const Ray& ray, InstanceHit* hit, Counters& counters
             mailbox_next = (mailbox_next + 1) % mailbox_size;
             mailbox_used = std::min(mailbox_used + 1, mailbox_size);
 
-            const Record& r = records[instance];
+            const Record& rec = records[instance];
             float b0, b1, entry;
-            if (!slab(r.world_box, ray.tmin, best.t, b0, b1, entry)) continue;
+            if (!r.slab(rec.world_box, ray.tmin, best.t, b0, b1, entry)) continue;
             counters.instance_entered();
             // Where the ray enters the box, or its own start when that is later.
             const float base = entry > ray.tmin ? entry : ray.tmin;
-            const ObjectRay local(r.to_object, ray, base, best.t, AnyHit);
+            const ObjectRay local(rec.to_object, ray, base, best.t, AnyHit);
             if (!(local.ray.tmin <= local.ray.tmax)) continue;
             if (AnyHit) {
                 bool occluded = false;
-                kdcast::occluded_rays<WatertightTest>(*r.mesh, &local.ray, 1, &occluded);
+                kdcast::occluded_rays<WatertightTest>(*rec.mesh, &local.ray, 1, &occluded);
                 if (occluded) return true;
                 continue;
             }
             Hit h;
-            kdcast::intersect_rays<WatertightTest>(*r.mesh, &local.ray, 1, &h);
+            kdcast::intersect_rays<WatertightTest>(*rec.mesh, &local.ray, 1, &h);
             if (!h.found()) continue;
             const float t = local.world_t(h.t);
-            const bool better = !best.found() || t < best.t ||
-                                (t == best.t && (std::int32_t(instance) < best.instance ||
-                                                 (std::int32_t(instance) == best.instance && h.triangle < best.triangle)));
-            if (t <= best.t && better) {
-                best.t = t;
-                best.triangle = h.triangle;
-                best.instance = std::int32_t(instance);
-                best.u = h.u;
-                best.v = h.v;
-            }
+            offer(best, t, std::int32_t(instance), h);
         }
         if (todo_size == 0) break;
         --todo_size;

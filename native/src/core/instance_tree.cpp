@@ -180,15 +180,4 @@ void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor) {
     stats_.build_seconds = seconds_since(start);
 }
 
-void intersect_rays(const InstanceTree& tree, const Ray* rays, std::size_t count, InstanceHit* hits) {
-    for (std::size_t i = 0; i < count; ++i) {
-        hits[i] = InstanceHit();
-        tree.intersect(rays[i], hits[i]);
-    }
-}
-
-void occluded_rays(const InstanceTree& tree, const Ray* rays, std::size_t count, bool* occluded) {
-    for (std::size_t i = 0; i < count; ++i) occluded[i] = tree.occluded(rays[i]);
-}
-
 }  // namespace kdcast
