@@ -17,6 +17,29 @@ def rss_bytes():
     return None
 
 
+def peak_rss_bytes():
+    """The largest resident set size this process has had (Linux VmHWM), or None."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+def reset_peak_rss():
+    """Restarts peak_rss_bytes() from the current resident size (Linux 4.0+: clear_refs 5).
+    Returns False where that is not possible (then the peak covers the whole process)."""
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        return True
+    except OSError:
+        return False
+
+
 def best_time(fn, repeat):
     """(wall seconds, process CPU seconds) of the fastest of `repeat` runs, and its result.
     With threads=1 the CPU time is the work itself, even when other jobs share the cores."""

@@ -1,12 +1,13 @@
 """kdcast: an SAH kd-tree (Wald & Havran 2006 sweep build) for ray casting triangle scenes.
 
 The heavy lifting is in the native module ``kdcast._kdcast``; this package re-exports it and adds
-the small pieces that read better in Python: every setting's default and range (``DEFAULTS``) and
-the Draft / Balanced / Exact presets.
+the small pieces that read better in Python: every setting's default and range (``DEFAULTS``), the
+Draft / Balanced / Exact presets and the build memory estimate (``estimate_build_memory``).
 """
 from ._kdcast import *  # noqa: F401,F403  (KdTree, BruteForce, Hits, sweep_trace, ...)
 from ._kdcast import _sweep_step_locations
 from .defaults import DEFAULTS, Setting  # noqa: F401
+from .memory import estimate_build_memory  # noqa: F401
 from .presets import PRESET_NAMES, PRESETS, preset, scaled_size, upscale  # noqa: F401
 
 # The project's one version: pyproject.toml reads it from here, and tests/addon checks that the
