@@ -56,11 +56,17 @@ namespace kdcast {
 
 namespace {
 
+// A single ray's leaf test, several triangles at a time (leaf_lanes in packet_kernel.inl).
+using LeafKernel = bool (*)(const KdTree&, const std::uint32_t*, std::uint32_t, const Ray&, const RayShear&,
+                            KdTree::BestHit<float>&);
+
 // One copy's entry points.
 struct Kernel {
     // packet_size rays; false when they cannot share a packet (nothing written then)
     bool (*closest)(const KdTree&, const Ray*, Hit*);
     bool (*any_hit)(const KdTree&, const Ray*, bool*);
+    // one ray's leaf (nullptr: one triangle at a time)
+    LeafKernel leaf_closest, leaf_any_hit;
 };
 
 #if KDCAST_HAVE_SIMD
@@ -77,32 +83,59 @@ bool any_hit4(const KdTree& tree, const Ray* rays, bool* occluded) {
 Kernel kernel() {
     switch (current_simd_level()) {
 #if KDCAST_SIMD_X86
-    case SimdLevel::avx512: return {packet_avx512::closest, packet_avx512::any_hit};
-    case SimdLevel::avx2: return {packet_avx2::closest, packet_avx2::any_hit};
+    case SimdLevel::avx512:
+        return {packet_avx512::closest, packet_avx512::any_hit, packet_avx512::leaf_closest,
+                packet_avx512::leaf_any_hit};
+    case SimdLevel::avx2:
+        return {packet_avx2::closest, packet_avx2::any_hit, packet_avx2::leaf_closest, packet_avx2::leaf_any_hit};
 #endif
 #if KDCAST_HAVE_SIMD
-    default: return {packet_base::closest, packet_base::any_hit};  // "sse" or "generic"
+    default:  // "sse" or "generic"
+        return {packet_base::closest, packet_base::any_hit, packet_base::leaf_closest, packet_base::leaf_any_hit};
 #else
     default: return {[](const KdTree&, const Ray*, Hit*) { return false; },
-                     [](const KdTree&, const Ray*, bool*) { return false; }};  // "scalar"
+                     [](const KdTree&, const Ray*, bool*) { return false; }, nullptr, nullptr};  // "scalar"
 #endif
     }
 }
 
+// The single-ray traversal's leaf test: leaves of at least `min_count` triangles go to the
+// kernel's leaf_lanes, shorter ones one by one (gathering a group costs about two scalar tests).
+// Compiled here, for the baseline instruction set: only the kernel behind the pointer is wider.
+struct LeafThroughKernel {
+    LeafKernel wide;
+    static constexpr std::uint32_t min_count = 3;
+    template <bool AnyHit>
+    bool visit(const KdTree& tree, const std::uint32_t* refs, std::uint32_t count, const WatertightTest& test,
+               const Ray& ray, KdTree::BestHit<float>& best) const {
+        if (wide == nullptr || count < min_count)
+            return KdTree::LeafOneByOne{}.visit<AnyHit>(tree, refs, count, test, ray, best);
+        return wide(tree, refs, count, ray, test.shear, best);
+    }
+};
+
 }  // namespace
+
+bool intersect_one(const KdTree& tree, const Ray& ray, Hit& hit) {
+    return tree.traverse<false, WatertightTest>(ray, &hit, LeafThroughKernel{kernel().leaf_closest});
+}
+
+bool occluded_one(const KdTree& tree, const Ray& ray) {
+    return tree.traverse<true, WatertightTest>(ray, nullptr, LeafThroughKernel{kernel().leaf_any_hit});
+}
 
 void intersect_packet4(const KdTree& tree, const Ray* rays, Hit* hits) {
 #if KDCAST_HAVE_SIMD
     if (closest4(tree, rays, hits)) return;
 #endif
-    for (int j = 0; j < 4; ++j) tree.intersect(rays[j], hits[j]);
+    for (int j = 0; j < 4; ++j) intersect_one(tree, rays[j], hits[j]);
 }
 
 void occluded_packet4(const KdTree& tree, const Ray* rays, bool* occluded) {
 #if KDCAST_HAVE_SIMD
     if (any_hit4(tree, rays, occluded)) return;
 #endif
-    for (int j = 0; j < 4; ++j) occluded[j] = tree.occluded(rays[j]);
+    for (int j = 0; j < 4; ++j) occluded[j] = occluded_one(tree, rays[j]);
 }
 
 void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
