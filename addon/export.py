@@ -288,6 +288,42 @@ def export_scene(depsgraph, *, smooth_normals=False):
     return _assemble(chunks, objects, materials, lights, smooth_normals, start)
 
 
+def count_scene(depsgraph):
+    """(triangles, vertices) that export_scene would export, counted without copying any
+    geometry (the memory guard asks before the export allocates anything)."""
+    view_layer = depsgraph.view_layer
+    counts = {}  # an evaluated mesh shared by several instances is counted once, added per instance
+    triangles = vertices = 0
+    for instance in depsgraph.object_instances:
+        obj = instance.object
+        if obj.type not in MESH_LIKE_TYPES or not _instance_renders(instance, view_layer):
+            continue
+        if obj.type == "MESH" and obj.data is not None and obj.original.mode != "EDIT":
+            key = obj.data.as_pointer()
+            if key not in counts:
+                counts[key] = _mesh_counts(obj.data)
+            count = counts[key]
+        else:
+            try:
+                mesh = obj.to_mesh()
+            except RuntimeError:
+                continue
+            try:
+                count = _mesh_counts(mesh) if mesh is not None else (0, 0)
+            finally:
+                obj.to_mesh_clear()
+        if count[0]:
+            triangles += count[0]
+            vertices += count[1]
+    return triangles, vertices
+
+
+def _mesh_counts(mesh):
+    if hasattr(mesh, "calc_loop_triangles"):
+        mesh.calc_loop_triangles()
+    return len(mesh.loop_triangles), len(mesh.vertices)
+
+
 def _instance_mesh(obj, cache, want_normals):
     """(local mesh arrays, slot materials) of an evaluated object; meshes shared by several
     instances are copied once."""

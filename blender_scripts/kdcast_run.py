@@ -2,11 +2,13 @@
 
     blender -b [scene.blend] --factory-startup --python-exit-code 1 -P blender_scripts/kdcast_run.py \\
         -- --out DIR [--goal N] [--shading simple|shadows|brdf] [--smooth] [--width W --height H] \\
-           [--region-size 201] [--threads N] [--no-brute] [--boxes]
+           [--region-size 201] [--threads N] [--no-brute] [--boxes] [--max-memory-gb GB]
 
 Without a .blend the built-in GOAL scene is used (--goal, default 10000). Writes DIR/preview.png,
 DIR/report.json, DIR/report.md and, with --boxes, DIR/scene.blend (the scene with the tree's boxes
-and the "kdcast Report" text). Any failure prints "kdcast_run: error: ..." and exits with status 1.
+and the "kdcast Report" text). Any failure prints "kdcast_run: error: ..." and exits with status 1;
+so does a scene whose build is estimated to need more memory than is free (or than
+--max-memory-gb), before anything is exported or built.
 """
 
 import argparse
@@ -54,6 +56,9 @@ def parse_arguments(argv):
                              "longer than this many seconds (default 20)")
     parser.add_argument("--boxes", action="store_true",
                         help="draw the tree's boxes and save the scene as DIR/scene.blend")
+    parser.add_argument("--max-memory-gb", type=positive_float, default=None,
+                        help="refuse to build when the estimated peak memory exceeds this many GB "
+                             "(default: the memory the system has available)")
     return parser.parse_args(argv)
 
 
@@ -69,6 +74,29 @@ def prepare_scene(args):
         print("kdcast_run: no .blend given: using the built-in GOAL scene, --goal {}".format(goal))
     info = goal_scene.build_goal_scene(goal)
     return {"source": "built-in GOAL scene", "goal": goal, "goal_scene": info}
+
+
+def positive_float(text):
+    value = float(text)
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError("must be a positive number, got {}".format(text))
+    return value
+
+
+def guard_memory(args, kdcast):
+    """Refuse (HeadlessError) a build whose estimated peak memory exceeds what is free, before the
+    export or the build allocates anything; returns the numbers for the report."""
+    guard = headless.addon_module("memory_guard")
+    triangles, vertices = headless.addon_module("export").count_scene(bpy.context.evaluated_depsgraph_get())
+    limit = None if args.max_memory_gb is None else args.max_memory_gb * 1e9
+    means = "is free" if limit is None else "is allowed (--max-memory-gb)"
+    try:
+        needed, available = guard.check(kdcast, triangles, vertices, smooth_normals=args.smooth,
+                                        threads=args.threads, available=limit, available_means=means)
+    except guard.MemoryGuardError as exc:
+        raise HeadlessError(str(exc)) from exc
+    return {"memory_estimate_bytes": needed, "memory_available_bytes": available,
+            "memory_limit": "--max-memory-gb" if limit is not None else "available memory"}
 
 
 def measure_brute(args, settings):
@@ -97,8 +125,9 @@ def run(args):
             os.remove(path)
 
     headless.load_addon()
-    headless.require_native()
+    kdcast = headless.require_native()
     source = prepare_scene(args)
+    memory = guard_memory(args, kdcast)
     scene = bpy.context.scene
     settings = headless.configure(scene, shading=args.shading, smooth=args.smooth, width=args.width,
                                   height=args.height, region_size=args.region_size,
@@ -117,6 +146,7 @@ def run(args):
     report["fps_brute"] = fps_brute  # the session's value unless the probe was all there was
     report.update(source)
     report.update(brute_details)
+    report.update(memory)
     report.update({
         "brute_status": brute_status,
         "region_size": args.region_size,

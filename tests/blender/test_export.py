@@ -206,3 +206,30 @@ def test_mesh_in_edit_mode_is_exported(addon):
     finally:
         bpy.ops.object.mode_set(mode="OBJECT")
     assert arrays.triangle_count == len(expected) == 6 * 4 * 2
+
+
+def test_count_scene_counts_what_export_scene_exports(addon):
+    """The memory guard's count (no geometry copied) agrees with the export, for modifiers, hidden
+    objects, collection, vertex and geometry-nodes instances, curves and text."""
+    box = scenes.cube("Box", location=(1.0, 2.0, 3.0))
+    box.modifiers.new("Subdivision", "SUBSURF").levels = 2
+    scenes.cube("NotRendered", location=(3, 0, 0)).hide_render = True
+    source = bpy.data.collections.new("Source")
+    scenes.cube("Piece", collection=source)
+    for i in range(3):
+        empty = scenes.link(bpy.data.objects.new("Instancer{}".format(i), None))
+        empty.instance_type = "COLLECTION"
+        empty.instance_collection = source
+        empty.location = (5.0 * i, 5.0, 0.0)
+    parent = scenes.mesh_object("Dots", [(0, 0, 0), (4, 0, 0), (0, 4, 0)], [(0, 1, 2)], location=(0, -8, 0))
+    parent.instance_type = "VERTS"
+    child = scenes.cube("Child", size=0.5, location=(0, -8, 10))
+    child.parent = parent
+    text = scenes.link(bpy.data.objects.new("Label", bpy.data.curves.new("Label", "FONT")))
+    text.data.body = "kd"
+    holder = scenes.mesh_object("Holder", [(0, 0, 0)], [], location=(10.0, 0.0, 0.0))
+    geometry_nodes_cubes_on_grid(holder, size=0.5)
+    arrays = export(addon)
+    triangles, vertices = addon.export.count_scene(scenes.update())
+    assert arrays.triangle_count > 6 * 16 * 2 + 3 * 12 + 4 * 12
+    assert (triangles, vertices) == (arrays.triangle_count, len(arrays.vertices))

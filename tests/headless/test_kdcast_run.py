@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -191,10 +192,40 @@ def test_blend_and_goal_together_fail_clearly(shadows_run, run_blender, tmp_path
     assert "kdcast_run: error: give either a .blend file or --goal" in completed.stderr
 
 
+def test_a_build_that_would_not_fit_is_refused_before_it_starts(run_blender, tmp_path):
+    """The memory guard: over the limit, one error line with the GB needed and free and the
+    remedy, exit status 1, and nothing built or written."""
+    out = tmp_path / "out"
+    completed = run_blender(RUN, "--goal", 2000, "--out", str(out), "--no-brute", "--max-memory-gb", 0.001)
+    assert completed.returncode == 1, describe(completed)
+    error = [line for line in completed.stderr.splitlines() if line.startswith("kdcast_run: error:")]
+    assert len(error) == 1, describe(completed)
+    assert re.search(r"the build of [\d,]+ triangles would need about \d+\.\d MB of memory, but only "
+                     r"1\.0 MB is allowed \(--max-memory-gb\); nothing was built\. To fit: render fewer objects",
+                     error[0]), error[0]
+    assert not (out / "report.json").exists() and not (out / "preview.png").exists()
+    assert "built in" not in completed.stdout
+
+
+def test_the_report_has_the_memory_estimate(shadows_run, run_blender, tmp_path):
+    report = read_report(shadows_run[0])
+    assert report["memory_limit"] == "available memory"
+    assert 0 < report["memory_estimate_bytes"] < report["memory_available_bytes"]
+    # Under a limit above the estimate the run goes on as usual.
+    out = str(tmp_path)
+    completed = run_blender(RUN, "--goal", 100, "--out", out, "--width", 16, "--height", 12, "--no-brute",
+                            "--max-memory-gb", 1)
+    assert completed.returncode == 0, describe(completed)
+    limited = read_report(out)
+    assert limited["memory_limit"] == "--max-memory-gb" and limited["memory_available_bytes"] == 1e9
+    assert limited["memory_estimate_bytes"] == report["memory_estimate_bytes"]
+
+
 @pytest.mark.parametrize("arguments, message", [
     (["--goal", 100, "--out", "OUT", "--shading", "phong"], "invalid choice"),
     (["--goal", 0, "--out", "OUT"], "must be a positive integer"),
     (["--goal", 100], "--out"),
+    (["--goal", 100, "--out", "OUT", "--max-memory-gb", 0], "must be a positive number"),
 ])
 def test_bad_arguments_fail_clearly(run_blender, tmp_path, arguments, message):
     arguments = [str(tmp_path) if a == "OUT" else a for a in arguments]
