@@ -3,11 +3,13 @@
 // (see sweep_builder.hpp).
 #pragma once
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "kdcast/bbox.hpp"
 #include "kdcast/mesh.hpp"
 #include "kdcast/ray.hpp"
+#include "kdcast/ray_counts.hpp"
 #include "kdcast/triangle.hpp"
 
 namespace kdcast {
@@ -55,6 +57,9 @@ struct KdTreeStats {
     std::size_t triangles = 0, nodes = 0, leaves = 0, empty_leaves = 0, references = 0;
     int min_depth = 0, max_depth = 0;  // over leaves
     double sah_cost = 0.0;             // expected cost of a random ray, per the SAH
+    // The SAH's K_T and K_I the tree was built with: sah_cost is K_T * (expected interior nodes)
+    // + K_I * (expected triangle tests) of a ray through the root box, what RayCounts measure.
+    double traversal_cost = 0.0, intersection_cost = 0.0;
     double build_seconds = 0.0;
     std::size_t memory_bytes = 0;
 };
@@ -85,6 +90,15 @@ public:
     bool occluded(const RayT<typename Test::Real>& ray) const {
         return traverse<true, Test>(ray, nullptr, LeafOneByOne{});
     }
+    // The same, adding the ray's work to `counts` (ray_counts.hpp).
+    template <class Test = WatertightTest>
+    bool intersect(const RayT<typename Test::Real>& ray, HitT<typename Test::Real>& hit, RayCounts& counts) const {
+        return traverse<false, Test>(ray, &hit, LeafOneByOne{}, CountInto{&counts});
+    }
+    template <class Test = WatertightTest>
+    bool occluded(const RayT<typename Test::Real>& ray, RayCounts& counts) const {
+        return traverse<true, Test>(ray, nullptr, LeafOneByOne{}, CountInto{&counts});
+    }
 
     // What a leaf test gets and keeps: the ray's best hit so far. `closest` starts at the ray's
     // t_max and is the upper end of the interval every triangle test uses.
@@ -102,21 +116,26 @@ public:
     };
 
     // The leaf test of intersect / occluded: the leaf's triangles one at a time, in order.
-    // Returns true when an any-hit query is answered.
+    // Returns true when an any-hit query is answered. `counter` gets the triangles tested.
     struct LeafOneByOne {
-        template <bool AnyHit, class Test>
+        template <bool AnyHit, class Test, class Counter = NoCounts>
         bool visit(const KdTree& tree, const std::uint32_t* refs, std::uint32_t count, const Test& test,
-                   const RayT<typename Test::Real>& ray, BestHit<typename Test::Real>& best) const {
+                   const RayT<typename Test::Real>& ray, BestHit<typename Test::Real>& best,
+                   const Counter& counter = {}) const {
             using Real = typename Test::Real;
             const TriangleVertices* corners = &tree.mesh_.corners(0);
             for (std::uint32_t i = 0; i < count; ++i) {
                 const std::uint32_t tri = refs[i];
                 Real t, u, v;
                 if (test(corners[tri], ray.tmin, best.closest, t, u, v) && credible_hit(tree.mesh_, tri, ray, t)) {
-                    if (AnyHit) return true;
+                    if (AnyHit) {
+                        counter.tests(i + 1);
+                        return true;
+                    }
                     best.offer(t, u, v, std::int32_t(tri));
                 }
             }
+            counter.tests(count);
             return false;
         }
     };
@@ -181,6 +200,10 @@ private:
             if (tn > t0) t0 = tn;
             if (tf < t1) t1 = tf;
         }
+        // A ray parallel to a slab and outside it gets an infinite bound there: it misses, and no
+        // slack may widen that (the relative one would be infinite too).
+        constexpr Real inf = std::numeric_limits<Real>::infinity();
+        if (t0 == inf || t1 == -inf) return false;
         // Widen a little: the slab test rounds, and a hit on the root box's face must survive.
         const Real slack = relative_slack<Real>() * std::max(std::abs(t0), std::abs(t1)) + max_component(abs_error);
         t0 = std::max(ray.tmin, t0 - slack);
@@ -192,8 +215,10 @@ public:
     // Closest hit (AnyHit false) or any hit with a leaf test of the caller's (Leaf: the visit of
     // LeafOneByOne): the packet kernels' copies test a leaf's triangles several at a time. Every
     // leaf test must return the nearest hit by BestHit's rule, so every path gives the same hit.
-    template <bool AnyHit, class Test, class Leaf>
-    bool traverse(const RayT<typename Test::Real>& ray, HitT<typename Test::Real>* hit, const Leaf& leaf) const {
+    // Counter (ray_counts.hpp) sees every node, leaf and test; NoCounts compiles to nothing.
+    template <bool AnyHit, class Test, class Leaf, class Counter = NoCounts>
+    bool traverse(const RayT<typename Test::Real>& ray, HitT<typename Test::Real>* hit, const Leaf& leaf,
+                  const Counter& counter = {}) const {
         using Real = typename Test::Real;
         Vec3<Real> inv_dir, abs_error;
         Real t_enter, t_exit;
@@ -217,6 +242,7 @@ public:
         for (;;) {
             const KdNode node = nodes[node_index];
             if (!node.is_leaf()) {
+                counter.node();
                 const int axis = node.split_axis();
                 const Real split = node.split_position();
                 const Real o = origin[axis];
@@ -252,8 +278,10 @@ public:
                 }
                 continue;
             }
+            counter.leaf();
             if (node.ref_count() &&
-                leaf.template visit<AnyHit>(*this, all_refs + node.first_ref(), node.ref_count(), test, ray, best))
+                leaf.template visit<AnyHit>(*this, all_refs + node.first_ref(), node.ref_count(), test, ray, best,
+                                            counter))
                 return true;
             // A hit closer than a node's entry makes the node useless. Skip such nodes without
             // loading them, rather than stop: a ray lying in a split plane pushes both children

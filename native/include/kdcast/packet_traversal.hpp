@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "kdcast/kdtree.hpp"
+#include "kdcast/ray_counts.hpp"
 
 namespace kdcast {
 
@@ -33,6 +34,15 @@ void occluded_packet4(const KdTree& tree, const Ray* rays, bool* occluded);
 // SIMD level in use.
 bool intersect_one(const KdTree& tree, const Ray& ray, Hit& hit);
 bool occluded_one(const KdTree& tree, const Ray& ray);
+
+// The counting twins of the above (ray_counts.hpp): the same hits, and each ray's nodes, leaves
+// and triangle tests added to counts[i] (a packet's rays: its work while each was active).
+void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits, RayCounts* counts);
+void occluded_packet(const KdTree& tree, const Ray* rays, bool* occluded, RayCounts* counts);
+void intersect_packet4(const KdTree& tree, const Ray* rays, Hit* hits, RayCounts* counts);
+void occluded_packet4(const KdTree& tree, const Ray* rays, bool* occluded, RayCounts* counts);
+bool intersect_one(const KdTree& tree, const Ray& ray, Hit& hit, RayCounts& counts);
+bool occluded_one(const KdTree& tree, const Ray& ray, RayCounts& counts);
 
 // Closest hits of `count` rays through any accelerator with any test: packets where they exist
 // (the kd-tree with the watertight test), one ray at a time otherwise. Same hits either way.
@@ -58,6 +68,32 @@ void occluded_rays(const Accel& accel, const RayT<typename Test::Real>* rays, st
         for (; i < count; ++i) occluded[i] = occluded_one(accel, rays[i]);
     }
     for (; i < count; ++i) occluded[i] = accel.template occluded<Test>(rays[i]);
+}
+
+// intersect_rays and occluded_rays adding each ray's work to counts[i] (ray_counts.hpp): the
+// same paths, the counting copies of them.
+template <class Test, class Accel>
+void intersect_rays(const Accel& accel, const RayT<typename Test::Real>* rays, std::size_t count,
+                    HitT<typename Test::Real>* hits, RayCounts* counts) {
+    std::size_t i = 0;
+    if constexpr (std::is_same_v<Accel, KdTree> && std::is_same_v<Test, WatertightTest>) {
+        for (; i + packet_size <= count; i += packet_size) intersect_packet(accel, rays + i, hits + i, counts + i);
+        for (; i + 4 <= count; i += 4) intersect_packet4(accel, rays + i, hits + i, counts + i);
+        for (; i < count; ++i) intersect_one(accel, rays[i], hits[i], counts[i]);
+    }
+    for (; i < count; ++i) accel.template intersect<Test>(rays[i], hits[i], counts[i]);
+}
+
+template <class Test, class Accel>
+void occluded_rays(const Accel& accel, const RayT<typename Test::Real>* rays, std::size_t count, bool* occluded,
+                   RayCounts* counts) {
+    std::size_t i = 0;
+    if constexpr (std::is_same_v<Accel, KdTree> && std::is_same_v<Test, WatertightTest>) {
+        for (; i + packet_size <= count; i += packet_size) occluded_packet(accel, rays + i, occluded + i, counts + i);
+        for (; i + 4 <= count; i += 4) occluded_packet4(accel, rays + i, occluded + i, counts + i);
+        for (; i < count; ++i) occluded[i] = occluded_one(accel, rays[i], counts[i]);
+    }
+    for (; i < count; ++i) occluded[i] = accel.template occluded<Test>(rays[i], counts[i]);
 }
 
 }  // namespace kdcast

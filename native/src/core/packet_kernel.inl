@@ -225,10 +225,12 @@ KDCAST_SIMD_INLINE bool packet_shear(const Ray* rays, PacketShear<W, G>& shear) 
 // The packet traversal of W*G compatible rays. Closest hit (AnyHit false): fills hits. Any hit:
 // returns the lanes that hit something, and stops once all lanes that entered the tree have.
 // Every per-ray quantity is an array of G groups of W lanes; a node costs one load, one branch
-// and G vectors of arithmetic, shared by all W*G rays.
-template <int W, int G, bool AnyHit>
+// and G vectors of arithmetic, shared by all W*G rays. Counting: each lane adds the nodes, leaves
+// and triangle tests the packet did while the lane was active (ray_counts.hpp) to counts[lane];
+// without it (the uncounted copy) none of that code exists.
+template <int W, int G, bool AnyHit, bool Counting = false>
 KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, const PacketShear<W, G>& shear,
-                                       Hit* hits) {
+                                       Hit* hits, RayCounts* counts = nullptr) {
     using F = typename simd::Lanes<W>::f;
     using M = typename simd::Lanes<W>::m;
     // Set up ray by ray in plain arrays, then load a group at a time: inserting single lanes
@@ -268,6 +270,25 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
         best_triangle[g] = simd::splat<M>(-1);
         best_u[g] = best_v[g] = simd::splat<F>(0.0f);
     }
+    // Per-lane counters, counted down by the active masks (a true lane is -1).
+    M node_visits[G], leaf_visits[G], triangle_tests[G];
+    if constexpr (Counting)
+        for (int g = 0; g < G; ++g) node_visits[g] = leaf_visits[g] = triangle_tests[g] = simd::splat<M>(0);
+    const auto store_counts = [&] {
+        if constexpr (Counting) {
+            alignas(64) std::int32_t s_nodes[N], s_leaves[N], s_tests[N];
+            for (int g = 0; g < G; ++g) {
+                simd::store(s_nodes + W * g, -node_visits[g]);
+                simd::store(s_leaves + W * g, -leaf_visits[g]);
+                simd::store(s_tests + W * g, -triangle_tests[g]);
+            }
+            for (int i = 0; i < N; ++i) {
+                counts[i].nodes += std::uint32_t(s_nodes[i]);
+                counts[i].leaves += std::uint32_t(s_leaves[i]);
+                counts[i].tests += std::uint32_t(s_tests[i]);
+            }
+        }
+    };
     const int entered = simd::bits(lanes);
     if (entered) {
         // Which child comes first along each axis: the same for all rays of the packet.
@@ -290,6 +311,8 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
             const KdNode node = nodes[node_index];
             if (simd::any(active)) {
                 if (!node.is_leaf()) {
+                    if constexpr (Counting)
+                        for (int g = 0; g < G; ++g) node_visits[g] += active[g];
                     const int axis = node.split_axis();
                     const F split = simd::splat<F>(node.split_position());
                     const std::uint32_t below = node_index + 1, above = node.above_child();
@@ -325,6 +348,8 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
                     }
                     continue;
                 }
+                if constexpr (Counting)
+                    for (int g = 0; g < G; ++g) leaf_visits[g] += active[g];
                 const std::uint32_t count = node.ref_count();
                 const std::uint32_t* refs = all_refs + node.first_ref();
                 for (std::uint32_t i = 0; i < count; ++i) {
@@ -332,6 +357,7 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
                     const SplatTriangle<W> corner = splat_triangle<W>(corners[tri], shear.kx, shear.ky, shear.kz);
                     for (int g = 0; g < G; ++g) {
                         if (G > 1 && !simd::any(active[g])) continue;
+                        if constexpr (Counting) triangle_tests[g] += active[g];
                         F t, u, v;
                         M hit = intersect_watertight_lanes(shear, g, corner, active[g], tmin[g], closest[g], t, u, v);
                         if (!simd::any(hit)) continue;
@@ -356,7 +382,10 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
                         best_triangle[g] = simd::select_mask(better, index, best_triangle[g]);
                         found[g] |= better;
                     }
-                    if (AnyHit && simd::bits(found) == entered) return entered;
+                    if (AnyHit && simd::bits(found) == entered) {
+                        store_counts();
+                        return entered;
+                    }
                 }
             }
             if (todo_size == 0) break;
@@ -369,6 +398,7 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
             }
         }
     }
+    store_counts();
     if (AnyHit) return simd::bits(found);
     alignas(64) float s_t[N], s_u[N], s_v[N];
     alignas(64) std::int32_t s_triangle[N];
@@ -390,11 +420,13 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
 
 // Closest hits (AnyHit false) or occlusion (AnyHit true) of W*G rays as one packet; false when
 // they cannot share one (nothing written then).
-template <int W, int G, bool AnyHit>
-KDCAST_SIMD_INLINE bool trace_packet(const KdTree& tree, const Ray* rays, Hit* hits, bool* occluded) {
+// With Counting, each ray's work is added to counts[i] (only when they share a packet).
+template <int W, int G, bool AnyHit, bool Counting = false>
+KDCAST_SIMD_INLINE bool trace_packet(const KdTree& tree, const Ray* rays, Hit* hits, bool* occluded,
+                                     RayCounts* counts = nullptr) {
     PacketShear<W, G> shear;
     if (!packet_shear(rays, shear)) return false;
-    const int lanes = traverse_packet<W, G, AnyHit>(tree, rays, shear, hits);
+    const int lanes = traverse_packet<W, G, AnyHit, Counting>(tree, rays, shear, hits, counts);
     if (AnyHit)
         for (int i = 0; i < W * G; ++i) occluded[i] = (lanes >> i) & 1;
     return true;
@@ -406,10 +438,12 @@ KDCAST_SIMD_INLINE bool trace_packet(const KdTree& tree, const Ray* rays, Hit* h
 // answer is bit for bit the one-by-one test's; the hits are then offered to `best` in the leaf's
 // order, which picks the nearest by the one-by-one rule. A group's triangles are tested against
 // the best hit as it stood before the group: a farther hit the one-by-one loop would have rejected
-// is rejected by the offer instead. Returns true when an any-hit query is answered.
-template <int W, bool AnyHit>
+// is rejected by the offer instead. Returns true when an any-hit query is answered. `counter`
+// gets the triangles tested as the one-by-one loop counts them (ray_counts.hpp).
+template <int W, bool AnyHit, class Counter = NoCounts>
 KDCAST_SIMD_INLINE bool leaf_lanes(const KdTree& tree, const std::uint32_t* refs, std::uint32_t count,
-                                   const Ray& ray, const RayShear& s, KdTree::BestHit<float>& best) {
+                                   const Ray& ray, const RayShear& s, KdTree::BestHit<float>& best,
+                                   const Counter& counter = {}) {
     using F = typename simd::Lanes<W>::f;
     using M = typename simd::Lanes<W>::m;
     const Mesh& mesh = tree.mesh();
@@ -467,10 +501,14 @@ KDCAST_SIMD_INLINE bool leaf_lanes(const KdTree& tree, const std::uint32_t* refs
             const int j = __builtin_ctz(unsigned(hits));
             const std::uint32_t tri = refs[first + std::uint32_t(j)];
             if (!credible_hit(mesh, tri, ray, t[j])) continue;
-            if (AnyHit) return true;
+            if (AnyHit) {
+                counter.tests(first + std::uint32_t(j) + 1);
+                return true;
+            }
             best.offer(t[j], hit_u[j], hit_v[j], std::int32_t(tri));
         }
     }
+    counter.tests(count);
     return false;
 }
 
@@ -487,6 +525,13 @@ bool closest(const KdTree& tree, const Ray* rays, Hit* hits) {
 bool any_hit(const KdTree& tree, const Ray* rays, bool* occluded) {
     return trace_packet<KDCAST_PACKET_LANES, KDCAST_PACKET_GROUPS, true>(tree, rays, nullptr, occluded);
 }
+// The same, adding each ray's work to counts[i] (ray_counts.hpp).
+bool closest_counted(const KdTree& tree, const Ray* rays, Hit* hits, RayCounts* counts) {
+    return trace_packet<KDCAST_PACKET_LANES, KDCAST_PACKET_GROUPS, false, true>(tree, rays, hits, nullptr, counts);
+}
+bool any_hit_counted(const KdTree& tree, const Ray* rays, bool* occluded, RayCounts* counts) {
+    return trace_packet<KDCAST_PACKET_LANES, KDCAST_PACKET_GROUPS, true, true>(tree, rays, nullptr, occluded, counts);
+}
 // A single ray's leaf of `count` triangles, leaf_width at a time (see leaf_lanes).
 bool leaf_closest(const KdTree& tree, const std::uint32_t* refs, std::uint32_t count, const Ray& ray,
                   const RayShear& shear, KdTree::BestHit<float>& best) {
@@ -495,6 +540,14 @@ bool leaf_closest(const KdTree& tree, const std::uint32_t* refs, std::uint32_t c
 bool leaf_any_hit(const KdTree& tree, const std::uint32_t* refs, std::uint32_t count, const Ray& ray,
                   const RayShear& shear, KdTree::BestHit<float>& best) {
     return leaf_lanes<leaf_width, true>(tree, refs, count, ray, shear, best);
+}
+bool leaf_closest_counted(const KdTree& tree, const std::uint32_t* refs, std::uint32_t count, const Ray& ray,
+                          const RayShear& shear, KdTree::BestHit<float>& best, RayCounts* counts) {
+    return leaf_lanes<leaf_width, false>(tree, refs, count, ray, shear, best, CountInto{counts});
+}
+bool leaf_any_hit_counted(const KdTree& tree, const std::uint32_t* refs, std::uint32_t count, const Ray& ray,
+                          const RayShear& shear, KdTree::BestHit<float>& best, RayCounts* counts) {
+    return leaf_lanes<leaf_width, true>(tree, refs, count, ray, shear, best, CountInto{counts});
 }
 
 }  // namespace KDCAST_PACKET_ISA

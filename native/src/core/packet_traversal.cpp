@@ -56,9 +56,12 @@ namespace kdcast {
 
 namespace {
 
-// A single ray's leaf test, several triangles at a time (leaf_lanes in packet_kernel.inl).
+// A single ray's leaf test, several triangles at a time (leaf_lanes in packet_kernel.inl), and
+// the same adding the triangles tested to a RayCounts.
 using LeafKernel = bool (*)(const KdTree&, const std::uint32_t*, std::uint32_t, const Ray&, const RayShear&,
                             KdTree::BestHit<float>&);
+using CountedLeafKernel = bool (*)(const KdTree&, const std::uint32_t*, std::uint32_t, const Ray&, const RayShear&,
+                                   KdTree::BestHit<float>&, RayCounts*);
 
 // One copy's entry points.
 struct Kernel {
@@ -67,6 +70,10 @@ struct Kernel {
     bool (*any_hit)(const KdTree&, const Ray*, bool*);
     // one ray's leaf (nullptr: one triangle at a time)
     LeafKernel leaf_closest, leaf_any_hit;
+    // The counting twins (ray_counts.hpp), used only when a query asks for stats.
+    bool (*closest_counted)(const KdTree&, const Ray*, Hit*, RayCounts*);
+    bool (*any_hit_counted)(const KdTree&, const Ray*, bool*, RayCounts*);
+    CountedLeafKernel leaf_closest_counted, leaf_any_hit_counted;
 };
 
 #if KDCAST_HAVE_SIMD
@@ -77,6 +84,12 @@ bool closest4(const KdTree& tree, const Ray* rays, Hit* hits) {
 bool any_hit4(const KdTree& tree, const Ray* rays, bool* occluded) {
     return packet_base::trace_packet<4, 1, true>(tree, rays, nullptr, occluded);
 }
+bool closest4(const KdTree& tree, const Ray* rays, Hit* hits, RayCounts* counts) {
+    return packet_base::trace_packet<4, 1, false, true>(tree, rays, hits, nullptr, counts);
+}
+bool any_hit4(const KdTree& tree, const Ray* rays, bool* occluded, RayCounts* counts) {
+    return packet_base::trace_packet<4, 1, true, true>(tree, rays, nullptr, occluded, counts);
+}
 #endif
 
 // The copy for the SIMD level in use; simd.cpp only ever picks a level this build has code for.
@@ -84,17 +97,27 @@ Kernel kernel() {
     switch (current_simd_level()) {
 #if KDCAST_SIMD_X86
     case SimdLevel::avx512:
-        return {packet_avx512::closest, packet_avx512::any_hit, packet_avx512::leaf_closest,
-                packet_avx512::leaf_any_hit};
+        return {packet_avx512::closest,         packet_avx512::any_hit,
+                packet_avx512::leaf_closest,    packet_avx512::leaf_any_hit,
+                packet_avx512::closest_counted, packet_avx512::any_hit_counted,
+                packet_avx512::leaf_closest_counted, packet_avx512::leaf_any_hit_counted};
     case SimdLevel::avx2:
-        return {packet_avx2::closest, packet_avx2::any_hit, packet_avx2::leaf_closest, packet_avx2::leaf_any_hit};
+        return {packet_avx2::closest,         packet_avx2::any_hit,
+                packet_avx2::leaf_closest,    packet_avx2::leaf_any_hit,
+                packet_avx2::closest_counted, packet_avx2::any_hit_counted,
+                packet_avx2::leaf_closest_counted, packet_avx2::leaf_any_hit_counted};
 #endif
 #if KDCAST_HAVE_SIMD
     default:  // "sse" or "generic"
-        return {packet_base::closest, packet_base::any_hit, packet_base::leaf_closest, packet_base::leaf_any_hit};
+        return {packet_base::closest,         packet_base::any_hit,
+                packet_base::leaf_closest,    packet_base::leaf_any_hit,
+                packet_base::closest_counted, packet_base::any_hit_counted,
+                packet_base::leaf_closest_counted, packet_base::leaf_any_hit_counted};
 #else
     default: return {[](const KdTree&, const Ray*, Hit*) { return false; },
-                     [](const KdTree&, const Ray*, bool*) { return false; }, nullptr, nullptr};  // "scalar"
+                     [](const KdTree&, const Ray*, bool*) { return false; }, nullptr, nullptr,
+                     [](const KdTree&, const Ray*, Hit*, RayCounts*) { return false; },
+                     [](const KdTree&, const Ray*, bool*, RayCounts*) { return false; }, nullptr, nullptr};  // "scalar"
 #endif
     }
 }
@@ -104,12 +127,14 @@ Kernel kernel() {
 // Compiled here, for the baseline instruction set: only the kernel behind the pointer is wider.
 struct LeafThroughKernel {
     LeafKernel wide;
+    CountedLeafKernel wide_counted;  // the kernel a counting traversal calls
     static constexpr std::uint32_t min_count = 3;
-    template <bool AnyHit>
+    template <bool AnyHit, class Counter>
     bool visit(const KdTree& tree, const std::uint32_t* refs, std::uint32_t count, const WatertightTest& test,
-               const Ray& ray, KdTree::BestHit<float>& best) const {
+               const Ray& ray, KdTree::BestHit<float>& best, const Counter& counter) const {
         if (wide == nullptr || count < min_count)
-            return KdTree::LeafOneByOne{}.visit<AnyHit>(tree, refs, count, test, ray, best);
+            return KdTree::LeafOneByOne{}.visit<AnyHit>(tree, refs, count, test, ray, best, counter);
+        if constexpr (Counter::enabled) return wide_counted(tree, refs, count, ray, test.shear, best, counter.target());
         return wide(tree, refs, count, ray, test.shear, best);
     }
 };
@@ -117,11 +142,23 @@ struct LeafThroughKernel {
 }  // namespace
 
 bool intersect_one(const KdTree& tree, const Ray& ray, Hit& hit) {
-    return tree.traverse<false, WatertightTest>(ray, &hit, LeafThroughKernel{kernel().leaf_closest});
+    return tree.traverse<false, WatertightTest>(ray, &hit, LeafThroughKernel{kernel().leaf_closest, nullptr});
 }
 
 bool occluded_one(const KdTree& tree, const Ray& ray) {
-    return tree.traverse<true, WatertightTest>(ray, nullptr, LeafThroughKernel{kernel().leaf_any_hit});
+    return tree.traverse<true, WatertightTest>(ray, nullptr, LeafThroughKernel{kernel().leaf_any_hit, nullptr});
+}
+
+bool intersect_one(const KdTree& tree, const Ray& ray, Hit& hit, RayCounts& counts) {
+    const Kernel k = kernel();
+    return tree.traverse<false, WatertightTest>(ray, &hit, LeafThroughKernel{k.leaf_closest, k.leaf_closest_counted},
+                                                CountInto{&counts});
+}
+
+bool occluded_one(const KdTree& tree, const Ray& ray, RayCounts& counts) {
+    const Kernel k = kernel();
+    return tree.traverse<true, WatertightTest>(ray, nullptr, LeafThroughKernel{k.leaf_any_hit, k.leaf_any_hit_counted},
+                                               CountInto{&counts});
 }
 
 void intersect_packet4(const KdTree& tree, const Ray* rays, Hit* hits) {
@@ -146,6 +183,30 @@ void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits) {
 void occluded_packet(const KdTree& tree, const Ray* rays, bool* occluded) {
     if (kernel().any_hit(tree, rays, occluded)) return;
     for (int i = 0; i < packet_size; i += 4) occluded_packet4(tree, rays + i, occluded + i);
+}
+
+void intersect_packet4(const KdTree& tree, const Ray* rays, Hit* hits, RayCounts* counts) {
+#if KDCAST_HAVE_SIMD
+    if (closest4(tree, rays, hits, counts)) return;
+#endif
+    for (int j = 0; j < 4; ++j) intersect_one(tree, rays[j], hits[j], counts[j]);
+}
+
+void occluded_packet4(const KdTree& tree, const Ray* rays, bool* occluded, RayCounts* counts) {
+#if KDCAST_HAVE_SIMD
+    if (any_hit4(tree, rays, occluded, counts)) return;
+#endif
+    for (int j = 0; j < 4; ++j) occluded[j] = occluded_one(tree, rays[j], counts[j]);
+}
+
+void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits, RayCounts* counts) {
+    if (kernel().closest_counted(tree, rays, hits, counts)) return;
+    for (int i = 0; i < packet_size; i += 4) intersect_packet4(tree, rays + i, hits + i, counts + i);
+}
+
+void occluded_packet(const KdTree& tree, const Ray* rays, bool* occluded, RayCounts* counts) {
+    if (kernel().any_hit_counted(tree, rays, occluded, counts)) return;
+    for (int i = 0; i < packet_size; i += 4) occluded_packet4(tree, rays + i, occluded + i, counts + i);
 }
 
 }  // namespace kdcast

@@ -567,6 +567,8 @@ void compute_stats(KdTree& tree, const CostModel& cost) {
     s.leaves = s.empty_leaves = 0;
     s.min_depth = s.max_depth = 0;
     s.sah_cost = 0.0;
+    s.traversal_cost = cost.traversal;
+    s.intersection_cost = cost.intersection;
     const double root_area = surface_area(tree.bounds());
     bool first_leaf = true;
     tree.for_each_node([&](std::uint32_t index, const BBox3f& box, int depth) {
