@@ -269,6 +269,15 @@ std::vector<RayT<Real>> rays_from_arrays(const py::handle& origins, const py::ha
 }
 
 
+// A flag that must be True or False (numpy's bool too): anything else is a TypeError, not a
+// truthy guess (stats=1 or return_counts="no" would otherwise mean something).
+inline bool flag_arg(const py::handle& flag, const char* name) {
+    if (PyBool_Check(flag.ptr())) return flag.ptr() == Py_True;
+    if (py::isinstance(flag, py::module_::import("numpy").attr("bool_"))) return PyObject_IsTrue(flag.ptr()) == 1;
+    throw py::type_error(std::string(name) + " must be True or False, got " +
+                         std::string(py::str(py::type::handle_of(flag).attr("__name__"))));
+}
+
 // threads: None (every core: the core's 0) or a count in [1, max_threads].
 constexpr int max_threads = 4096;
 

@@ -29,9 +29,31 @@ struct Hits {
 // Rays per chunk handed to a worker: large enough to amortise the atomic, small enough to balance.
 constexpr std::size_t query_grain = 1024;
 
+// Per-ray work of a batch asked for with stats=True (ray_counts.hpp), as numpy arrays.
+struct Counts {
+    py::array_t<std::uint32_t> nodes, leaves, tests;
+    explicit Counts(py::ssize_t n) : nodes(n), leaves(n), tests(n) {}
+};
+
+// Fills `counts` from one RayCounts per ray.
+void store_counts(const std::vector<RayCounts>& per_ray, Counts& counts) {
+    std::uint32_t* n = counts.nodes.mutable_data();
+    std::uint32_t* l = counts.leaves.mutable_data();
+    std::uint32_t* t = counts.tests.mutable_data();
+    for (std::size_t i = 0; i < per_ray.size(); ++i) {
+        n[i] = per_ray[i].nodes; l[i] = per_ray[i].leaves; t[i] = per_ray[i].tests;
+    }
+}
+
+std::uint64_t total(const py::array_t<std::uint32_t>& a) {
+    std::uint64_t sum = 0;
+    for (py::ssize_t i = 0; i < a.size(); ++i) sum += a.data()[i];
+    return sum;
+}
+
 template <class Test, class Accel>
-Hits intersect_with(const Accel& accel, const py::handle& origins, const py::handle& directions,
-                    const py::handle& t_min, const py::handle& t_max, int n_threads) {
+py::object intersect_with(const Accel& accel, const py::handle& origins, const py::handle& directions,
+                          const py::handle& t_min, const py::handle& t_max, int n_threads, bool stats) {
     using Real = typename Test::Real;
     const std::vector<RayT<Real>> rays = rays_from_arrays<Real>(origins, directions, t_min, t_max);
     const py::ssize_t n = py::ssize_t(rays.size());
@@ -40,60 +62,72 @@ Hits intersect_with(const Accel& accel, const py::handle& origins, const py::han
     std::int32_t* tri = out.triangle.mutable_data();
     float* u = out.u.mutable_data();
     float* v = out.v.mutable_data();
+    std::vector<RayCounts> per_ray(stats ? rays.size() : 0);
     {
         py::gil_scoped_release release;
         parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
             // Consecutive rays in packets: neighbouring pixels of an image share one.
             std::vector<HitT<Real>> h(e - b);
-            intersect_rays<Test>(accel, &rays[b], e - b, h.data());
+            if (stats) intersect_rays<Test>(accel, &rays[b], e - b, h.data(), &per_ray[b]);
+            else intersect_rays<Test>(accel, &rays[b], e - b, h.data());
             for (std::size_t i = b; i < e; ++i) {
                 const HitT<Real>& hit = h[i - b];
                 t[i] = float(hit.t); tri[i] = hit.triangle; u[i] = float(hit.u); v[i] = float(hit.v);
             }
         });
     }
-    return out;
+    if (!stats) return py::cast(std::move(out));
+    Counts counts(n);
+    store_counts(per_ray, counts);
+    return py::make_tuple(std::move(out), std::move(counts));
 }
 
 template <class Accel>
-Hits intersect_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
-                     const py::handle& t_min, const py::handle& t_max, const py::handle& threads,
-                     const std::string& intersector) {
+py::object intersect_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
+                           const py::handle& t_min, const py::handle& t_max, const py::handle& threads,
+                           const std::string& intersector, const py::handle& stats_obj) {
     const int n_threads = threads_arg(threads);
+    const bool stats = flag_arg(stats_obj, "stats");
     // Which ray–triangle test a query uses (triangle.hpp): the speed / accuracy knob of a query.
     switch (choice_arg(triangle_tests, intersector, "intersector")) {
-        case TriangleTest::fast: return intersect_with<MollerTrumboreTest>(accel, origins, directions, t_min, t_max, n_threads);
-        case TriangleTest::float64: return intersect_with<Float64Test>(accel, origins, directions, t_min, t_max, n_threads);
-        default: return intersect_with<WatertightTest>(accel, origins, directions, t_min, t_max, n_threads);
+        case TriangleTest::fast: return intersect_with<MollerTrumboreTest>(accel, origins, directions, t_min, t_max, n_threads, stats);
+        case TriangleTest::float64: return intersect_with<Float64Test>(accel, origins, directions, t_min, t_max, n_threads, stats);
+        default: return intersect_with<WatertightTest>(accel, origins, directions, t_min, t_max, n_threads, stats);
     }
 }
 
 template <class Test, class Accel>
-py::array_t<bool> occluded_with(const Accel& accel, const py::handle& origins, const py::handle& directions,
-                                const py::handle& t_max, const py::handle& t_min, int n_threads) {
+py::object occluded_with(const Accel& accel, const py::handle& origins, const py::handle& directions,
+                         const py::handle& t_max, const py::handle& t_min, int n_threads, bool stats) {
     using Real = typename Test::Real;
     const std::vector<RayT<Real>> rays = rays_from_arrays<Real>(origins, directions, t_min, t_max);
     py::array_t<bool> out(py::ssize_t(rays.size()));
     bool* o = out.mutable_data();
+    std::vector<RayCounts> per_ray(stats ? rays.size() : 0);
     {
         py::gil_scoped_release release;
         parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
-            occluded_rays<Test>(accel, &rays[b], e - b, o + b);
+            if (stats) occluded_rays<Test>(accel, &rays[b], e - b, o + b, &per_ray[b]);
+            else occluded_rays<Test>(accel, &rays[b], e - b, o + b);
         });
     }
-    return out;
+    if (!stats) return std::move(out);
+    Counts counts(py::ssize_t(rays.size()));
+    store_counts(per_ray, counts);
+    return py::make_tuple(std::move(out), std::move(counts));
 }
 
 template <class Accel>
-py::array_t<bool> occluded_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
-                                 const py::handle& t_max, const py::handle& t_min, const py::handle& threads,
-                                 const std::string& intersector) {
+py::object occluded_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
+                          const py::handle& t_max, const py::handle& t_min, const py::handle& threads,
+                          const std::string& intersector, const py::handle& stats_obj) {
     if (t_max.is_none()) throw py::type_error("occluded() needs t_max (a scalar or one value per ray)");
     const int n_threads = threads_arg(threads);
+    const bool stats = flag_arg(stats_obj, "stats");
     switch (choice_arg(triangle_tests, intersector, "intersector")) {
-        case TriangleTest::fast: return occluded_with<MollerTrumboreTest>(accel, origins, directions, t_max, t_min, n_threads);
-        case TriangleTest::float64: return occluded_with<Float64Test>(accel, origins, directions, t_max, t_min, n_threads);
-        default: return occluded_with<WatertightTest>(accel, origins, directions, t_max, t_min, n_threads);
+        case TriangleTest::fast: return occluded_with<MollerTrumboreTest>(accel, origins, directions, t_max, t_min, n_threads, stats);
+        case TriangleTest::float64: return occluded_with<Float64Test>(accel, origins, directions, t_max, t_min, n_threads, stats);
+        default: return occluded_with<WatertightTest>(accel, origins, directions, t_max, t_min, n_threads, stats);
     }
 }
 
@@ -177,6 +211,8 @@ py::dict stats_dict(const KdTreeStats& s) {
     d["max_depth"] = s.max_depth;
     d["references"] = s.references;
     d["sah_cost"] = s.sah_cost;
+    d["traversal_cost"] = decimal(float(s.traversal_cost));
+    d["intersection_cost"] = decimal(float(s.intersection_cost));
     d["build_seconds"] = s.build_seconds;
     d["memory_bytes"] = s.memory_bytes;
     return d;
@@ -196,6 +232,43 @@ py::tuple boxes(const KdTree& tree) {
         ++i;
     });
     return py::make_tuple(lower, upper, depth);
+}
+
+// The node layout in boxes() order, for code that walks the tree itself (a re-traversal in a
+// test, a visualisation): axis (0..2 for interior nodes, -1 for leaves), split position (NaN for
+// leaves), the below and above children's indices (in this order; -1 for leaves) and each
+// leaf's triangle count (0 for interior nodes); leaf_triangles() lists the triangles.
+py::dict node_layout(const KdTree& tree) {
+    const std::vector<KdNode>& nodes = tree.nodes();
+    const py::ssize_t n = py::ssize_t(nodes.size());
+    py::array_t<std::int8_t> axis(n);
+    py::array_t<float> split(n);
+    py::array_t<std::int32_t> below(n), above(n), count(n);
+    // boxes() order is a pre-order walk; the storage order may differ (parallel subtrees are
+    // spliced), so map storage indices to walk positions first.
+    std::vector<std::int32_t> position(nodes.size(), -1);
+    std::vector<std::uint32_t> order;
+    order.reserve(nodes.size());
+    tree.for_each_node([&](std::uint32_t index, const BBox3f&, int) {
+        position[index] = std::int32_t(order.size());
+        order.push_back(index);
+    });
+    for (std::size_t i = 0; i < order.size(); ++i) {
+        const KdNode& node = nodes[order[i]];
+        const bool leaf = node.is_leaf();
+        axis.mutable_data()[i] = leaf ? std::int8_t(-1) : std::int8_t(node.split_axis());
+        split.mutable_data()[i] = leaf ? std::numeric_limits<float>::quiet_NaN() : node.split_position();
+        below.mutable_data()[i] = leaf ? -1 : position[order[i] + 1];
+        above.mutable_data()[i] = leaf ? -1 : position[node.above_child()];
+        count.mutable_data()[i] = leaf ? std::int32_t(node.ref_count()) : 0;
+    }
+    py::dict d;
+    d["axis"] = axis;
+    d["split"] = split;
+    d["below"] = below;
+    d["above"] = above;
+    d["triangle_count"] = count;
+    return d;
 }
 
 // Per node in boxes() order: whether it is a leaf.
@@ -299,6 +372,40 @@ void bind_core(py::module_& m) {
         .def("__len__", [](const Hits& h) { return h.t.size(); })
         .def("__repr__", [](const Hits& h) { return "<kdcast.Hits of " + std::to_string(h.t.size()) + " rays>"; });
 
+    py::class_<Counts>(m, "RayCounts",
+        "What each ray of a query with stats=True cost: nodes (interior nodes visited), leaves (leaves\n"
+        "visited, empty ones too) and tests (ray-triangle tests), uint32 arrays, one value per ray\n"
+        "(uint32 cannot overflow: a ray visits each node once and tests at most the references of the\n"
+        "leaves it visits). A ray that misses the tree's root box counts 0. Rays traced as a packet are\n"
+        "charged everything their packet did while they were active, so each ray's counts equal its\n"
+        "single-ray counts. BruteForce: no nodes, one leaf (the list), one test per triangle up to the\n"
+        "answer. totals: the sums (Python ints) and the ray count.")
+        .def_readonly("nodes", &Counts::nodes)
+        .def_readonly("leaves", &Counts::leaves)
+        .def_readonly("tests", &Counts::tests)
+        .def_property_readonly("totals", [](const Counts& c) {
+            py::dict d;
+            d["rays"] = c.nodes.size();
+            d["nodes"] = total(c.nodes);
+            d["leaves"] = total(c.leaves);
+            d["tests"] = total(c.tests);
+            return d;
+        }, "{'rays', 'nodes', 'leaves', 'tests'}: the ray count and the sums over the rays")
+        .def("cost", [](const Counts& c, double traversal_cost, double intersection_cost) {
+            py::array_t<double> out(c.nodes.size());
+            for (py::ssize_t i = 0; i < c.nodes.size(); ++i)
+                out.mutable_data()[i] = traversal_cost * c.nodes.data()[i] + intersection_cost * c.tests.data()[i];
+            return out;
+        }, py::arg("traversal_cost"), py::arg("intersection_cost"),
+        "K_T * nodes + K_I * tests per ray (float64): the SAH's cost of each ray; compare its mean\n"
+        "over the rays that entered the tree with tree.stats['sah_cost'] (built with K_T, K_I =\n"
+        "stats['traversal_cost'], stats['intersection_cost']).")
+        .def("__len__", [](const Counts& c) { return c.nodes.size(); })
+        .def("__repr__", [](const Counts& c) {
+            return "<kdcast.RayCounts of " + std::to_string(c.nodes.size()) + " rays: " + std::to_string(total(c.nodes)) +
+                   " nodes, " + std::to_string(total(c.leaves)) + " leaves, " + std::to_string(total(c.tests)) + " tests>";
+        });
+
     py::class_<KdTree, std::shared_ptr<KdTree>>(m, "KdTree",
         "SAH kd-tree over a triangle mesh, built with the sweep of Wald & Havran 2006 (O(N log^2 N), or\n"
         "O(N log N) with algorithm='nlogn': the same tree).")
@@ -321,17 +428,24 @@ void bind_core(py::module_& m) {
         })
         .def("intersect", &intersect_batch<KdTree>, py::arg("origins"), py::arg("directions"),
              py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none(),
-             py::arg("intersector") = name_of(triangle_tests, default_triangle_test),
+             py::arg("intersector") = name_of(triangle_tests, default_triangle_test), py::arg("stats") = false,
              "Closest hit of each ray with t in [t_min, t_max]. intersector: 'watertight' (default),\n"
-             "'fast' (Moller-Trumbore, not watertight) or 'float64' (watertight in double on float64 rays).")
+             "'fast' (Moller-Trumbore, not watertight) or 'float64' (watertight in double on float64 rays).\n"
+             "stats=True returns (hits, kdcast.RayCounts): each ray's nodes, leaves and triangle tests.")
         .def("occluded", &occluded_batch<KdTree>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
              py::arg("t_min") = 0.0, py::arg("threads") = py::none(),
-             py::arg("intersector") = name_of(triangle_tests, default_triangle_test),
-             "Whether anything is hit with t in [t_min, t_max] (any hit, early exit).")
+             py::arg("intersector") = name_of(triangle_tests, default_triangle_test), py::arg("stats") = false,
+             "Whether anything is hit with t in [t_min, t_max] (any hit, early exit).\n"
+             "stats=True returns (occluded, kdcast.RayCounts); tests stop at the answering hit.")
         .def("boxes", &boxes,
              "(lower, upper, depth) of every node in depth-first pre-order: a parent, then its whole\n"
              "below subtree, then its above subtree.")
         .def("leaf_mask", &leaf_mask, "bool per node in boxes() order: True for leaves.")
+        .def("nodes", &node_layout,
+             "The node layout in boxes() order: {'axis' int8 (0, 1, 2; -1 for leaves), 'split' float32\n"
+             "(NaN for leaves), 'below', 'above' int32 (the children's indices in boxes() order; -1 for\n"
+             "leaves), 'triangle_count' int32 (a leaf's references)}. The below child holds the side\n"
+             "x[axis] <= split.")
         .def("leaf_triangles", &leaf_triangles, "Per node in boxes() order: a leaf's triangle indices, None for interior nodes.")
         .def_static("default_max_depth", &SweepBuilder::default_max_depth, py::arg("triangles"),
                     "round(8 + 1.3 log2 N): the depth limit used when max_depth is None.")
@@ -354,10 +468,13 @@ void bind_core(py::module_& m) {
         })
         .def("intersect", &intersect_batch<BruteForce>, py::arg("origins"), py::arg("directions"),
              py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none(),
-             py::arg("intersector") = name_of(triangle_tests, default_triangle_test))
+             py::arg("intersector") = name_of(triangle_tests, default_triangle_test), py::arg("stats") = false,
+             "As KdTree.intersect. With stats=True every ray counts 0 nodes, 1 leaf (the list) and one\n"
+             "test per non-degenerate triangle.")
         .def("occluded", &occluded_batch<BruteForce>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
              py::arg("t_min") = 0.0, py::arg("threads") = py::none(),
-             py::arg("intersector") = name_of(triangle_tests, default_triangle_test))
+             py::arg("intersector") = name_of(triangle_tests, default_triangle_test), py::arg("stats") = false,
+             "As KdTree.occluded; with stats=True the tests stop at the first hit in triangle order.")
         .def("__repr__", [](const BruteForce& b) { return "<kdcast.BruteForce " + std::to_string(b.mesh().size()) + " triangles>"; });
 
     m.def("sweep_trace", &sweep_trace, py::arg("vertices"), py::arg("triangles"), py::arg("voxel_lower"),
