@@ -51,7 +51,7 @@ CALLS = {
     "max_depth": [build], "clip": [build], "leaf_size": [build], "max_duplication": [build],
     "algorithm": [build], "threads": [build, query, render, collide],
     "intersector": [query, render], "shading": [render], "shadows": [render],
-    "smooth_normals": [render], "shadow_offset": [render], "width": [render], "height": [render],
+    "smooth_normals": [render], "shadow_offset": [render], "cost": [render], "width": [render], "height": [render],
     "resolution_scale": [lambda name, value: kdcast.scaled_size(64, 48, value)],
 }
 

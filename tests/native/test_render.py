@@ -626,7 +626,7 @@ def small():
     (dict(projection_inverse=np.full((4, 4), np.nan)), ValueError, "projection_inverse has a NaN"),
     (dict(light_position=(0.0, np.nan, 1.0)), ValueError, "light_position has a NaN"),
     (dict(light_position=(0.0, 1.0)), ValueError, "light_position must have 3"),
-    (dict(shading="phong"), ValueError, "shading must be 'simple' or 'brdf'"),
+    (dict(shading="phong"), ValueError, "shading must be 'simple', 'brdf' or 'cost'"),
     (dict(shading=None), TypeError, "shading must be"),
     (dict(smooth_normals=True), ValueError, "vertex_normals"),
     (dict(region=(0, 0, 17, 5)), ValueError, "region"),

@@ -7,13 +7,17 @@
 
 #include "kdcast/brute_force.hpp"
 #include "kdcast/camera.hpp"
+#include "kdcast/cost_view.hpp"
 #include "kdcast/kdtree.hpp"
+#include "kdcast/ray_counts.hpp"
 #include "kdcast/scene.hpp"
 #include "kdcast/shading.hpp"
 
 namespace kdcast {
 
-enum class ShadingModel : std::uint8_t { simple, brdf };
+// simple and brdf light the hits; cost colours each pixel by the work its primary ray did in
+// the accelerator (cost_view.hpp), hit or miss.
+enum class ShadingModel : std::uint8_t { simple, brdf, cost };
 
 // The ray–triangle test every primary and shadow ray uses (triangle.hpp): watertight (default),
 // fast (Möller–Trumbore, may leak through shared edges) or float64 (watertight in double, on
@@ -48,6 +52,22 @@ struct RenderSettings {
     int tile_size = 16;
     // Misses and pixels outside the region.
     float background = 0.25f;
+    // shading == cost: the counter the colours show, and their range: [cost_low, cost_high], or,
+    // with cost_range_automatic, 0 .. the 99th percentile of the region's pixels (robust_range).
+    CostMeasure cost = CostMeasure::nodes;
+    bool cost_range_automatic = true;
+    double cost_low = 0.0, cost_high = 0.0;
+};
+
+// What a render traced, per pixel (ray_counts.hpp): the primary ray's nodes, leaves and
+// triangle tests, plus its shadow ray's when settings.shadows (the default cost view traces
+// none). Caller-owned, width * height entries in the image's order; pixels outside the region
+// count 0. A cost render also writes the range its colours used. The counts do not depend on the
+// thread count or the SIMD level.
+struct PixelCounts {
+    RayCounts* pixels = nullptr;
+    CostRange range;        // out: the colour map's range of a cost render
+    CostWeights weights;    // out: K_T, K_I of CostMeasure::sah (the tree's, or the defaults)
 };
 
 // Writes into caller-owned memory: height rows of width RGB float triples, row 0 at the bottom
@@ -77,9 +97,11 @@ void check_same_geometry(const Scene& scene, const Mesh& accel_mesh);
 
 // Renders the image (everything outside the region is background). Returns false when the poll
 // cancelled it; the image is then partly rendered. Throws std::invalid_argument for bad settings.
+// With `counts`, also fills in what each pixel's rays cost (the counting traversal; without it
+// the uncounted one runs). A cost render counts whether or not `counts` is given.
 bool render_image(const Scene& scene, const KdTree& accel, const Camera& camera, const RenderSettings& settings,
-                  ImageView image, const ProgressPoll& poll = {});
+                  ImageView image, const ProgressPoll& poll = {}, PixelCounts* counts = nullptr);
 bool render_image(const Scene& scene, const BruteForce& accel, const Camera& camera, const RenderSettings& settings,
-                  ImageView image, const ProgressPoll& poll = {});
+                  ImageView image, const ProgressPoll& poll = {}, PixelCounts* counts = nullptr);
 
 }  // namespace kdcast

@@ -85,7 +85,10 @@ _DOCS = {
     "intersector": "the ray-triangle test: 'watertight' (float32, no leaks through shared edges), "
                    "'fast' (Moller-Trumbore, may leak) or 'float64' (watertight in double)",
     "shading": "kdcast.render's lighting: 'simple' ((0.5 + |N.L|) Kd) or 'brdf' (Blinn-Phong "
-               "microfacet with Schlick Fresnel)",
+               "microfacet with Schlick Fresnel), or 'cost': each pixel coloured by the work its "
+               "ray did in the accelerator",
+    "cost": "what shading='cost' shows per pixel: 'nodes' (interior nodes visited), 'leaves', "
+            "'tests' (ray-triangle tests) or 'sah' (K_T * nodes + K_I * tests, the builder's cost)",
     "shadows": "kdcast.render traces a shadow ray toward the light",
     "smooth_normals": "kdcast.render interpolates the scene's vertex normals",
     "shadow_offset": "where shadow rays start: 'scaled' (off the surface by the hit's magnitude, "

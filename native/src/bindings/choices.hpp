@@ -20,8 +20,11 @@ inline constexpr std::array<Named<TriangleTest>, 3> triangle_tests{
     {{"watertight", TriangleTest::watertight}, {"fast", TriangleTest::fast}, {"float64", TriangleTest::float64}}};
 inline constexpr std::array<Named<ShadowOffset>, 2> shadow_offsets{
     {{"scaled", ShadowOffset::scaled}, {"fixed", ShadowOffset::fixed}}};
-inline constexpr std::array<Named<ShadingModel>, 2> shading_models{
-    {{"simple", ShadingModel::simple}, {"brdf", ShadingModel::brdf}}};
+inline constexpr std::array<Named<ShadingModel>, 3> shading_models{
+    {{"simple", ShadingModel::simple}, {"brdf", ShadingModel::brdf}, {"cost", ShadingModel::cost}}};
+inline constexpr std::array<Named<CostMeasure>, 4> cost_measures{
+    {{"nodes", CostMeasure::nodes}, {"leaves", CostMeasure::leaves}, {"tests", CostMeasure::tests},
+     {"sah", CostMeasure::sah}}};
 inline constexpr std::array<Named<BuildAlgorithm>, 2> build_algorithms{
     {{"nlog2n", BuildAlgorithm::nlog2n}, {"nlogn", BuildAlgorithm::nlogn}}};
 

@@ -60,6 +60,7 @@ py::dict settings() {
     d["shadows"] = flag(render.shadows);
     d["smooth_normals"] = flag(render.smooth_normals);
     d["shadow_offset"] = choice(shadow_offsets, render.shadow_offset);
+    d["cost"] = choice(cost_measures, render.cost);
     d["width"] = number(none, integer(1), integer(max_image_side));  // required: no default
     d["height"] = number(none, integer(1), integer(max_image_side));
     return d;

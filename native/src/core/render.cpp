@@ -3,11 +3,14 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "kdcast/packet_traversal.hpp"
 #include "kdcast/parallel.hpp"
+#include "kdcast/sweep_builder.hpp"
 
 namespace kdcast {
 
@@ -68,7 +71,8 @@ public:
             if (dot(s.n, s.v) < 0.0) s.n = -s.n;
         }
         // Only a lit surface can be shadowed: under the BRDF, skip the ray when N·L says dark.
-        const bool may_be_lit = settings_.shading == ShadingModel::simple || dot(s.n, s.l) > 0.0;
+        // (The cost view traces the shadow rays simple shading would.)
+        const bool may_be_lit = settings_.shading != ShadingModel::brdf || dot(s.n, s.l) > 0.0;
         s.wants_shadow_ray = settings_.shadows && may_be_lit && shadow_ray(tri, p, s.l, light_distance, s.shadow_ray);
         return s;
     }
@@ -143,9 +147,38 @@ PixelRegion resolve_region(const RenderSettings& settings, const Camera& camera)
     return r;
 }
 
-template <class Accel, class Test>
+// K_T and K_I of the cost view's "sah": the tree's own; the linear list has no tree, so the
+// builder's defaults (its one leaf costs K_I per triangle either way).
+CostWeights cost_weights(const KdTree& tree) {
+    return {tree.stats().traversal_cost, tree.stats().intersection_cost};
+}
+CostWeights cost_weights(const BruteForce&) {
+    const SweepConfig defaults;
+    return {double(defaults.traversal_cost), double(defaults.intersection_cost)};
+}
+
+// The cost view's colours, once every pixel is counted: the region's values through the colour
+// map (the range needs all of them: the automatic one is a percentile).
+void colour_by_cost(const RenderSettings& settings, const PixelRegion& region, ImageView image, PixelCounts& counts) {
+    std::vector<double> values;
+    values.reserve(std::size_t(region.pixels()));
+    for (int y = region.y0; y < region.y1; ++y)
+        for (int x = region.x0; x < region.x1; ++x)
+            values.push_back(cost_value(settings.cost, counts.pixels[std::size_t(y) * std::size_t(image.width) + std::size_t(x)],
+                                        counts.weights));
+    counts.range = settings.cost_range_automatic ? robust_range(values) : CostRange{settings.cost_low, settings.cost_high};
+    std::size_t k = 0;
+    for (int y = region.y0; y < region.y1; ++y)
+        for (int x = region.x0; x < region.x1; ++x)
+            cost_colour(values[k++], counts.range,
+                        image.pixels + (std::size_t(y) * std::size_t(image.width) + std::size_t(x)) * 3);
+}
+
+// Counting: whether the rays are traced by the counting traversal into counts->pixels (a
+// separate instantiation, so the plain render runs the uncounted code).
+template <class Accel, class Test, bool Counting>
 bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, const RenderSettings& settings,
-                  ImageView image, const ProgressPoll& poll) {
+                  ImageView image, const ProgressPoll& poll, PixelCounts* counts) {
     using Real = typename Test::Real;
     if (image.width != camera.width() || image.height != camera.height())
         throw std::invalid_argument("image and camera sizes differ");
@@ -159,6 +192,11 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
 
     const PixelRegion region = resolve_region(settings, camera);
     fill_background(image, region, settings.background);
+    [[maybe_unused]] const bool cost_view = settings.shading == ShadingModel::cost;
+    if constexpr (Counting) {
+        std::fill(counts->pixels, counts->pixels + std::size_t(image.width) * std::size_t(image.height), RayCounts{});
+        counts->weights = cost_weights(accel);
+    }
 
     const int tile = settings.tile_size;
     const std::size_t tiles_x = std::size_t((region.x1 - region.x0 + tile - 1) / tile);
@@ -179,9 +217,25 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
         const int n = bw * bh;
         RayT<Real> rays[packet_size];
         HitT<Real> hits[packet_size];
+        RayCounts ray_counts[Counting ? packet_size : 1];
         for (int j = 0; j < bh; ++j)
             for (int i = 0; i < bw; ++i) rays[j * bw + i] = camera.primary_ray<Real>(bx + i, by + j);
-        intersect_rays<Test>(accel, rays, std::size_t(n), hits);
+        if constexpr (Counting) intersect_rays<Test>(accel, rays, std::size_t(n), hits, ray_counts);
+        else intersect_rays<Test>(accel, rays, std::size_t(n), hits);
+        const auto store_counts = [&] {
+            if constexpr (Counting)
+                for (int k = 0; k < n; ++k)
+                    counts->pixels[std::size_t(by + k / bw) * std::size_t(image.width) + std::size_t(bx + k % bw)] =
+                        ray_counts[k];
+        };
+        // The cost view colours the pixels once all are counted (colour_by_cost); the shadow
+        // rays of its hits are traced, and counted, only when asked for.
+        if constexpr (Counting) {
+            if (cost_view && !settings.shadows) {
+                store_counts();
+                return;
+            }
+        }
 
         typename Shader::Surface surfaces[packet_size];
         RayT<Real> shadow_rays[packet_size];
@@ -197,8 +251,23 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
         }
         if (shadow_count > 0) {
             bool occluded[packet_size];
-            occluded_rays<Test>(accel, shadow_rays, std::size_t(shadow_count), occluded);
+            if constexpr (Counting) {
+                RayCounts shadow_counts[packet_size];
+                occluded_rays<Test>(accel, shadow_rays, std::size_t(shadow_count), occluded, shadow_counts);
+                for (int i = 0; i < shadow_count; ++i) {
+                    RayCounts& c = ray_counts[shadow_pixel[i]];
+                    c.nodes += shadow_counts[i].nodes;
+                    c.leaves += shadow_counts[i].leaves;
+                    c.tests += shadow_counts[i].tests;
+                }
+            } else {
+                occluded_rays<Test>(accel, shadow_rays, std::size_t(shadow_count), occluded);
+            }
             for (int i = 0; i < shadow_count; ++i) dark[shadow_pixel[i]] = occluded[i];
+        }
+        if constexpr (Counting) {
+            store_counts();
+            if (cost_view) return;
         }
 
         for (int k = 0; k < n; ++k) {
@@ -226,6 +295,8 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
 
     if (!poll) {
         parallel_for(tile_count, 1, settings.threads, render_tile_range);
+        if constexpr (Counting)
+            if (cost_view) colour_by_cost(settings, region, image, *counts);
         return true;
     }
 
@@ -247,31 +318,51 @@ bool render_tiles(const Scene& scene, const Accel& accel, const Camera& camera, 
                    return keep_going;
                });
     if (cancelled.load()) return false;
+    if constexpr (Counting)
+        if (cost_view) colour_by_cost(settings, region, image, *counts);
     // The last call reports completion; the image is done, so its answer cannot cancel anything.
     poll(1.0);
     return true;
 }
 
+template <class Accel, class Test>
+bool render_counted_or_not(const Scene& scene, const Accel& accel, const Camera& camera, const RenderSettings& settings,
+                           ImageView image, const ProgressPoll& poll, PixelCounts* counts) {
+    if (counts == nullptr && settings.shading != ShadingModel::cost)
+        return render_tiles<Accel, Test, false>(scene, accel, camera, settings, image, poll, nullptr);
+    if (counts != nullptr) return render_tiles<Accel, Test, true>(scene, accel, camera, settings, image, poll, counts);
+    // A cost render nobody asked the counts of still needs them for its colours.
+    std::vector<RayCounts> pixels(std::size_t(image.width) * std::size_t(image.height));
+    PixelCounts own;
+    own.pixels = pixels.data();
+    return render_tiles<Accel, Test, true>(scene, accel, camera, settings, image, poll, &own);
+}
+
 template <class Accel>
 bool render_with_test(const Scene& scene, const Accel& accel, const Camera& camera, const RenderSettings& settings,
-                      ImageView image, const ProgressPoll& poll) {
+                      ImageView image, const ProgressPoll& poll, PixelCounts* counts) {
+    if (settings.shading == ShadingModel::cost && !settings.cost_range_automatic &&
+        !(std::isfinite(settings.cost_low) && std::isfinite(settings.cost_high) && settings.cost_low < settings.cost_high))
+        throw std::invalid_argument("cost range must be finite with low < high");
     switch (settings.triangle_test) {
-        case TriangleTest::fast: return render_tiles<Accel, MollerTrumboreTest>(scene, accel, camera, settings, image, poll);
-        case TriangleTest::float64: return render_tiles<Accel, Float64Test>(scene, accel, camera, settings, image, poll);
-        default: return render_tiles<Accel, WatertightTest>(scene, accel, camera, settings, image, poll);
+        case TriangleTest::fast:
+            return render_counted_or_not<Accel, MollerTrumboreTest>(scene, accel, camera, settings, image, poll, counts);
+        case TriangleTest::float64:
+            return render_counted_or_not<Accel, Float64Test>(scene, accel, camera, settings, image, poll, counts);
+        default: return render_counted_or_not<Accel, WatertightTest>(scene, accel, camera, settings, image, poll, counts);
     }
 }
 
 }  // namespace
 
 bool render_image(const Scene& scene, const KdTree& accel, const Camera& camera, const RenderSettings& settings,
-                  ImageView image, const ProgressPoll& poll) {
-    return render_with_test(scene, accel, camera, settings, image, poll);
+                  ImageView image, const ProgressPoll& poll, PixelCounts* counts) {
+    return render_with_test(scene, accel, camera, settings, image, poll, counts);
 }
 
 bool render_image(const Scene& scene, const BruteForce& accel, const Camera& camera, const RenderSettings& settings,
-                  ImageView image, const ProgressPoll& poll) {
-    return render_with_test(scene, accel, camera, settings, image, poll);
+                  ImageView image, const ProgressPoll& poll, PixelCounts* counts) {
+    return render_with_test(scene, accel, camera, settings, image, poll, counts);
 }
 
 }  // namespace kdcast
