@@ -9,7 +9,7 @@ import bpy
 from bpy.props import (BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty,
                        StringProperty)
 
-from . import build_params, collisions, native
+from . import build_params, collisions, cost_view, native
 from .build_params import AUTO, FIXED, choice_items, default_of, fixed_start, number_options
 from .render_job import SHADING
 
@@ -81,7 +81,16 @@ _SHADING_TEXTS = {
     "simple": ("Simple", "(0.5 + |N.L|) Kd, both faces lit"),
     "shadows": ("Shadows", "Simple lighting with a shadow ray toward the light"),
     "brdf": ("BRDF", "Diffuse plus microfacet specular (Kd, Ks, shininess)"),
+    "cost": ("Cost", "Each pixel coloured by the work its camera ray did in the kd-tree (nodes, "
+                     "triangle tests or SAH cost; see Cost View)"),
 }
+_COUNTER_TEXTS = {name: texts[:2] for name, texts in cost_view.COUNTER_TEXTS.items()}
+
+
+def _cost_range_top_changed(settings, context):
+    """A top typed in (or set by a script) is a fixed range."""
+    if settings.cost_range_mode != FIXED:
+        settings.cost_range_mode = FIXED
 
 
 class KDCAST_PG_settings(bpy.types.PropertyGroup):
@@ -168,6 +177,20 @@ class KDCAST_PG_settings(bpy.types.PropertyGroup):
         items=choice_items(_kdcast, "shadow_offset", _SHADOW_OFFSET_TEXTS),
         default=default_of(_kdcast, "shadow_offset", "scaled").upper(),
         update=_preset_setting_changed)
+    cost_counter: EnumProperty(
+        name="Counter", description="What the Cost shading shows per pixel",
+        items=choice_items(_kdcast, "cost", _COUNTER_TEXTS),
+        default=default_of(_kdcast, "cost", "nodes").upper())
+    cost_range_mode: EnumProperty(
+        name="Range", description="The Cost shading's colour scale",
+        items=((AUTO, "Automatic", "0 to the 99th percentile of the pixels: a few extreme rays "
+                                   "do not wash out the rest"),
+               (FIXED, "Fixed", "0 to the number below (the same scale for every render)")),
+        default=AUTO)
+    cost_range_top: FloatProperty(
+        name="Top", description="The count the brightest colour stands for (Range: Fixed; "
+                                "higher counts take it too). Setting it switches Range to Fixed",
+        default=100.0, min=1e-3, soft_max=10000.0, update=_cost_range_top_changed)
     accelerator: EnumProperty(
         name="Accelerator", description="What the preview's rays are traced through",
         items=(("KDTREE", "Kd-tree", "The SAH kd-tree"),

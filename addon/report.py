@@ -12,7 +12,7 @@ import platform
 
 import bpy
 
-from . import build_params, native, session
+from . import build_params, cost_view, native, session
 from .errors import UserError
 from .render_job import shading_name
 
@@ -82,6 +82,8 @@ def build_report(context):
         # None means "all cores": report the number that actually ran.
         "threads": _threads_run(module, threads),
         "view": state.view_source,
+        # The last Cost render's per-pixel numbers (None after any other shading).
+        "cost_view": state.cost,
         "sweep_steps": steps,
     })
     if steps_error:
@@ -120,6 +122,8 @@ def to_markdown(report):
     if report.get("speedup"):
         lines += ["", "The kd-tree is {:.1f}× faster than the linear list.".format(
             report["speedup"])]
+    if report.get("cost_view"):
+        lines += cost_view.markdown(report["cost_view"])
     lines += ["", "## Sweep steps (Wald & Havran 2006) in the source", ""]
     steps = report.get("sweep_steps")
     if steps:

@@ -30,6 +30,9 @@ class SessionState:
     smooth_normals: "bool | None" = None
     threads: "int | None" = None
     view_source: "str | None" = None
+    # The last Cost render: its summary (cost_view.summary) and kdcast.RenderCounts.
+    cost: "dict | None" = None
+    cost_counts: object = None
     # Interactive results.
     last_pick: "dict | None" = None
     last_collision: "dict | None" = None
@@ -39,6 +42,7 @@ class SessionState:
         self.fps_kdtree = self.fps_brute = None
         self.render_seconds_kdtree = self.render_seconds_brute = None
         self.pixels = None
+        self.cost = self.cost_counts = None
 
 
 _state = SessionState()

@@ -54,8 +54,13 @@ def addon_module(name):
 
 
 def shading_names():
-    """The preview's shading names ('simple', 'shadows', 'brdf')."""
+    """The preview's shading names ('simple', 'shadows', 'brdf', 'cost')."""
     return tuple(addon_module("render_job").SHADING)
+
+
+def cost_names():
+    """What the Cost shading can show per pixel ('nodes', 'leaves', 'tests', 'sah')."""
+    return tuple(addon_module("cost_view").COUNTER_TEXTS)
 
 
 def positive_int(text):
@@ -105,9 +110,10 @@ def run_operator(name, **properties):
 
 
 def configure(scene, *, shading="simple", smooth=False, width=640, height=480, region_size=0,
-              threads=None):
+              threads=None, cost="nodes", cost_top=None):
     """Put the run's choices into the add-on's Scene settings (and the render size, for the
-    camera). ``threads``: a count, or None for all cores."""
+    camera). ``threads``: a count, or None for all cores. ``cost``: the Cost shading's counter;
+    ``cost_top``: its colour scale's top (None: automatic, 0 .. the 99th percentile)."""
     if shading not in shading_names():
         raise HeadlessError("unknown shading {!r}: use one of {}".format(
             shading, ", ".join(shading_names())))
@@ -118,12 +124,22 @@ def configure(scene, *, shading="simple", smooth=False, width=640, height=480, r
         raise HeadlessError("width and height must be positive, got {} x {}".format(width, height))
     if region_size < 0:
         raise HeadlessError("region size must be 0 (full frame) or positive, got {}".format(region_size))
+    if cost not in cost_names():
+        raise HeadlessError("unknown cost {!r}: use one of {}".format(cost, ", ".join(cost_names())))
+    if cost_top is not None and not cost_top > 0:
+        raise HeadlessError("the cost range's top must be positive, got {}".format(cost_top))
     settings = scene.kdcast
     settings.shading = shading.upper()
     settings.smooth_normals = smooth
     settings.resolution_x, settings.resolution_y = width, height
     settings.region_size = region_size
     addon_module("build_params").set_threads(settings, threads)
+    settings.cost_counter = cost.upper()
+    if cost_top is None:
+        settings.cost_range_mode = "AUTO"
+    else:
+        settings.cost_range_top = cost_top
+        settings.cost_range_mode = "FIXED"
     settings.view = "CAMERA"
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
@@ -198,3 +214,24 @@ def preview_rgb():
 
 def save_preview_png(path):
     return write_png(path, preview_rgb(), bottom_up=True)
+
+
+def save_cost_outputs(folder):
+    """After a Cost render: cost.png (the cost view), cost_legend.png (its colour bar with the
+    numbers at both ends) and cost_counts.npz (each pixel's nodes, leaves and tests, uint32,
+    row 0 at the bottom, for plotting). Returns {name: path}."""
+    import numpy as np
+    state = session_state()
+    if state.cost is None or state.cost_counts is None:
+        raise HeadlessError("the preview render left no cost numbers (was the shading Cost?)")
+    cost_view = addon_module("cost_view")
+    low, high = state.cost["range"]
+    paths = {"cost_image": os.path.join(folder, "cost.png"),
+             "cost_legend": os.path.join(folder, "cost_legend.png"),
+             "cost_counts": os.path.join(folder, "cost_counts.npz")}
+    save_preview_png(paths["cost_image"])
+    write_png(paths["cost_legend"], cost_view.legend_rgb(require_native().cost_colour_map(), low, high))
+    counts = state.cost_counts
+    np.savez_compressed(paths["cost_counts"], nodes=counts.nodes, leaves=counts.leaves, tests=counts.tests,
+                        cost_range=np.array(counts.cost_range), region=np.array(counts.region))
+    return paths

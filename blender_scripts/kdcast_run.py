@@ -1,12 +1,17 @@
 """kdcast headless run: build the tree, render the preview (with and without it), write a report.
 
     blender -b [scene.blend] --factory-startup --python-exit-code 1 -P blender_scripts/kdcast_run.py \\
-        -- --out DIR [--goal N] [--shading simple|shadows|brdf] [--smooth] [--width W --height H] \\
-           [--region-size 201] [--threads N] [--no-brute] [--boxes]
+        -- --out DIR [--goal N] [--shading simple|shadows|brdf|cost] [--cost nodes|leaves|tests|sah] \\
+           [--cost-top X] [--smooth] [--width W --height H] [--region-size 201] [--threads N] \\
+           [--no-brute] [--boxes]
 
 Without a .blend the built-in GOAL scene is used (--goal, default 10000). Writes DIR/preview.png,
 DIR/report.json, DIR/report.md and, with --boxes, DIR/scene.blend (the scene with the tree's boxes
-and the "kdcast Report" text). Any failure prints "kdcast_run: error: ..." and exits with status 1.
+and the "kdcast Report" text). --shading cost renders the cost view (each pixel coloured by its
+camera ray's nodes, leaves, triangle tests or SAH cost, --cost) and also writes DIR/cost.png,
+DIR/cost_legend.png (the colour bar and the counts at its ends) and DIR/cost_counts.npz (the raw
+per-pixel counts); its per-pixel statistics and the SAH cost predicted and measured go to the
+report ("cost_view"). Any failure prints "kdcast_run: error: ..." and exits with status 1.
 """
 
 import argparse
@@ -24,10 +29,18 @@ import headless  # noqa: E402
 from headless import HeadlessError  # noqa: E402
 
 DEFAULT_GOAL = 10000
-OUTPUT_FILES = ("preview.png", "report.json", "report.md", "scene.blend")
+OUTPUT_FILES = ("preview.png", "report.json", "report.md", "scene.blend", "cost.png", "cost_legend.png",
+                "cost_counts.npz")
 
 
 positive_int, non_negative_int = headless.positive_int, headless.non_negative_int
+
+
+def positive_float(text):
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError("must be a positive number, got {}".format(text))
+    return value
 
 
 def parse_arguments(argv):
@@ -40,6 +53,11 @@ def parse_arguments(argv):
                         help="use the built-in scene of about 1.2*GOAL triangles "
                              "(default {} when no .blend is given)".format(DEFAULT_GOAL))
     parser.add_argument("--shading", choices=sorted(headless.shading_names()), default="simple")
+    parser.add_argument("--cost", choices=headless.cost_names(), default="nodes",
+                        help="--shading cost: what each pixel shows (default nodes)")
+    parser.add_argument("--cost-top", type=positive_float, default=None,
+                        help="--shading cost: the count of the brightest colour (default: the 99th "
+                             "percentile of the pixels)")
     parser.add_argument("--smooth", action="store_true", help="interpolate vertex normals")
     parser.add_argument("--width", type=positive_int, default=640)
     parser.add_argument("--height", type=positive_int, default=480)
@@ -102,7 +120,7 @@ def run(args):
     scene = bpy.context.scene
     settings = headless.configure(scene, shading=args.shading, smooth=args.smooth, width=args.width,
                                   height=args.height, region_size=args.region_size,
-                                  threads=args.threads)
+                                  threads=args.threads, cost=args.cost, cost_top=args.cost_top)
 
     headless.run_operator("build_tree")
     fps_brute, brute_status, brute_details = measure_brute(args, settings)
@@ -127,6 +145,8 @@ def run(args):
     preview = headless.save_preview_png(os.path.join(out, "preview.png"))
     files = {"preview": preview, "report_json": os.path.join(out, "report.json"),
              "report_markdown": os.path.join(out, "report.md")}
+    if args.shading == "cost":
+        files.update(headless.save_cost_outputs(out))
     if args.boxes:
         files["scene"] = os.path.join(out, "scene.blend")
         bpy.ops.wm.save_as_mainfile(filepath=files["scene"], copy=True, check_existing=False)
@@ -170,6 +190,14 @@ def main():
     fps_brute = "{:.3g}".format(report["fps_brute"]) if report["fps_brute"] else report["brute_status"]
     print("kdcast_run: {} pixels: {:.3g} FPS with the kd-tree, without it: {}".format(
         report["pixels"], report["fps_kdtree"], fps_brute))
+    cost = report.get("cost_view")
+    if cost:
+        number = headless.addon_module("cost_view").number
+        print("kdcast_run: cost view: {} per pixel, legend {} .. {}, mean {:.4g}, 99th percentile "
+              "{:.4g}; SAH cost predicted {}, measured {} over the {} rays that entered the tree".format(
+                  cost["unit"], number(cost["range"][0]), number(cost["range"][1]), cost["mean"],
+                  cost["p99"], number(cost["sah_predicted"]), number(cost["sah_measured"]),
+                  cost["entered"]))
     print("kdcast_run: preview {}".format(report["files"]["preview"]))
     print("kdcast_run: report  {} and {}".format(report["files"]["report_json"],
                                                  report["files"]["report_markdown"]))

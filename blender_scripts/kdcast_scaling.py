@@ -5,7 +5,9 @@
 
 For each GOAL scene (blender_scripts/goal_scene.py) it builds the tree through the add-on and renders
 the course's view, the centred 201 x 201 pixels of a 640 x 480 frame, with the kd-tree and with the
-linear list. The linear list is measured only while a frame takes under --brute-limit seconds (a
+linear list, and once in the Cost shading, for the mean interior nodes and triangle tests per
+camera ray (over every ray of the view, misses of the tree's box counting 0): why the frame time
+grows like log N. The linear list is measured only while a frame takes under --brute-limit seconds (a
 small probe render predicts it); beyond that the row says "skipped" and shows the probe's
 extrapolation, marked as such. Writes DIR/scaling.json, .csv, .md and prints the table; the PNG
 plots are drawn from the JSON by scripts/plot_scaling.py with the project's .venv (matplotlib is not
@@ -34,7 +36,8 @@ from headless import HeadlessError  # noqa: E402
 GOALS = (100, 1_000, 10_000, 100_000, 1_000_000)
 CSV_COLUMNS = ("goal", "triangles", "nodes", "leaves", "min_depth", "max_depth", "build_seconds",
                "memory_bytes", "pixels", "fps_kdtree", "kdtree_frames", "fps_brute",
-               "fps_brute_extrapolated", "brute_status", "speedup")
+               "fps_brute_extrapolated", "brute_status", "speedup", "mean_nodes_per_ray",
+               "mean_tests_per_ray", "sah_cost", "sah_measured")
 
 
 def parse_arguments(argv):
@@ -96,7 +99,24 @@ def measure_goal(goal, args, settings):
                    brute_status="skipped: ~{:.3g} s per frame predicted by a {}-pixel probe "
                                 "(limit {:g} s)".format(estimate, probe_pixels, args.brute_limit))
         row["speedup"] = None
+    row.update(measure_cost(settings))
     return row
+
+
+def measure_cost(settings):
+    """What the view's camera rays cost in the tree: one render in the Cost shading (its time
+    is not a frame of the table)."""
+    shading = settings.shading
+    settings.shading = "COST"
+    try:
+        headless.render(settings, "KDTREE")
+    finally:
+        settings.shading = shading
+    cost = headless.session_state().cost
+    per_pixel = cost["per_pixel"]
+    return {"mean_nodes_per_ray": per_pixel["nodes"]["mean"],
+            "mean_leaves_per_ray": per_pixel["leaves"]["mean"],
+            "mean_tests_per_ray": per_pixel["tests"]["mean"], "sah_measured": cost["sah_measured"]}
 
 
 def cpu_model():
@@ -127,13 +147,19 @@ def speedup_cell(row):
 
 
 TABLE_HEADER = ("GOAL", "triangles", "build (s)", "nodes", "leaves", "depth min–max",
-                "FPS without kd-tree", "FPS with kd-tree", "speed-up")
+                "FPS without kd-tree", "FPS with kd-tree", "speed-up", "mean nodes / tests per ray")
+
+
+def cost_cell(row):
+    if row.get("mean_nodes_per_ray") is None:
+        return "—"
+    return "{:.1f} / {:.1f}".format(row["mean_nodes_per_ray"], row["mean_tests_per_ray"])
 
 
 def table_rows(rows):
     return [(str(r["goal"]), str(r["triangles"]), "{:.4f}".format(r["build_seconds"]),
              str(r["nodes"]), str(r["leaves"]), "{}–{}".format(r["min_depth"], r["max_depth"]),
-             brute_cell(r), format_fps(r["fps_kdtree"]), speedup_cell(r)) for r in rows]
+             brute_cell(r), format_fps(r["fps_kdtree"]), speedup_cell(r), cost_cell(r)) for r in rows]
 
 
 def markdown_table(rows):
@@ -167,8 +193,9 @@ def describe(result):
     return ("{date}, {cpu}, {threads} thread(s), Blender {blender}; {width} × {height} frame, "
             "centred {region} × {region} region ({pixels} pixels), simple shading. FPS without the "
             "kd-tree is measured while a frame takes under {limit:g} s, otherwise extrapolated from "
-            "a small probe render and marked so. Load average {load[0]:.2f} before, {load[1]:.2f} "
-            "after.".format(
+            "a small probe render and marked so. Mean nodes / tests per ray: interior nodes and "
+            "ray-triangle tests of a camera ray, over every ray of the view (a Cost render). Load "
+            "average {load[0]:.2f} before, {load[1]:.2f} after.".format(
                 date=result["date"], cpu=result["cpu"], threads=result["threads"],
                 blender=result["blender_version"], width=result["width"], height=result["height"],
                 region=result["region_size"], pixels=result["rows"][0]["pixels"],

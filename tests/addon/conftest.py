@@ -16,7 +16,7 @@ ADDON = os.path.join(REPO, "addon")
 PACKAGE = "kdcast_addon"
 
 # Modules of addon/ that must run without Blender.
-BPY_FREE = ("background", "build_params", "camera", "errors", "native", "render_job",
+BPY_FREE = ("background", "build_params", "camera", "cost_view", "errors", "native", "render_job",
             "scene_arrays", "tree_boxes", "tree_build")
 
 

@@ -191,7 +191,62 @@ def test_blend_and_goal_together_fail_clearly(shadows_run, run_blender, tmp_path
     assert "kdcast_run: error: give either a .blend file or --goal" in completed.stderr
 
 
+@pytest.fixture(scope="module")
+def cost_run(run_blender, tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("cost"))
+    completed = run_blender(RUN, "--goal", 300, "--out", out, "--shading", "cost", "--cost", "tests",
+                            "--width", 64, "--height", 48, "--no-brute")
+    assert completed.returncode == 0, describe(completed)
+    return out, completed
+
+
+def test_the_cost_view_writes_its_image_legend_counts_and_numbers(cost_run):
+    import kdcast
+    out, completed = cost_run
+    for name in ("cost.png", "cost_legend.png", "cost_counts.npz", "preview.png"):
+        assert os.path.getsize(os.path.join(out, name)) > 0, name
+    report = read_report(out)
+    cost = report["cost_view"]
+    assert report["shading"] == "cost" and cost["counter"] == "tests"
+    counts = np.load(os.path.join(out, "cost_counts.npz"))
+    tests = counts["tests"].astype(np.float64)
+    assert tests.shape == (48, 64) and counts["nodes"].dtype == np.uint32
+    # The report's numbers are the counts' own.
+    assert cost["range"] == [0.0, np.percentile(tests, 99)] and not cost["range_given"]
+    assert cost["mean"] == pytest.approx(tests.mean()) and cost["max"] == tests.max()
+    assert cost["p99"] == np.percentile(tests, 99)
+    assert cost["pixels"] == 64 * 48 and 0 < cost["entered"] <= cost["pixels"]
+    entered = (counts["nodes"].astype(np.int64) + counts["leaves"]) > 0
+    assert cost["entered"] == entered.sum()
+    sah = cost["traversal_cost"] * counts["nodes"].astype(np.float64) + cost["intersection_cost"] * tests
+    assert cost["sah_measured"] == pytest.approx(sah[entered].mean())
+    assert cost["sah_predicted"] == report["sah_cost"]
+    # cost.png is the cost view: each pixel the colour map's entry for its count, row 0 on top.
+    table = kdcast.cost_colour_map()
+    index = np.clip(np.floor(256 * tests / cost["range"][1]), 0, 255).astype(int)
+    want = np.rint(np.clip(table[index], 0, 1) * 255)[::-1]
+    np.testing.assert_array_equal(read_png(os.path.join(out, "cost.png")), want)
+    np.testing.assert_array_equal(read_png(os.path.join(out, "preview.png")), want)
+    legend = read_png(os.path.join(out, "cost_legend.png"))
+    assert legend.shape[1] == 512 and (legend == 0).all(axis=2).any()  # the numbers' ink
+    with open(os.path.join(out, "report.md"), encoding="utf-8") as handle:
+        markdown = handle.read()
+    assert "## Cost view" in markdown and "cost_legend.png" in markdown
+    assert "cost view: tests per pixel" in completed.stdout
+
+
+def test_a_fixed_cost_range(run_blender, tmp_path):
+    out = str(tmp_path)
+    completed = run_blender(RUN, "--goal", 100, "--out", out, "--shading", "cost", "--cost", "sah",
+                            "--cost-top", 500, "--width", 32, "--height", 24, "--no-brute")
+    assert completed.returncode == 0, describe(completed)
+    cost = read_report(out)["cost_view"]
+    assert cost["counter"] == "sah" and cost["range"] == [0.0, 500.0] and cost["range_given"]
+
+
 @pytest.mark.parametrize("arguments, message", [
+    (["--goal", 100, "--out", "OUT", "--shading", "cost", "--cost", "foo"], "invalid choice"),
+    (["--goal", 100, "--out", "OUT", "--shading", "cost", "--cost-top", 0], "must be a positive number"),
     (["--goal", 100, "--out", "OUT", "--shading", "phong"], "invalid choice"),
     (["--goal", 0, "--out", "OUT"], "must be a positive integer"),
     (["--goal", 100], "--out"),

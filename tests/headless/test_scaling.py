@@ -42,6 +42,10 @@ def test_rows_for_each_goal_up_to_the_maximum(small_table):
         assert row["brute_status"] == "measured" and row["fps_brute"] > 0
         assert row["fps_brute_extrapolated"] is None
         assert row["speedup"] == pytest.approx(row["fps_kdtree"] / row["fps_brute"])
+        # What a camera ray costs (a Cost render of the same view).
+        assert row["mean_nodes_per_ray"] > 0 and row["mean_tests_per_ray"] > 0
+        assert row["sah_measured"] > 0
+    assert small["mean_nodes_per_ray"] < large["mean_nodes_per_ray"]  # a deeper tree for more triangles
     assert result["threads"] >= 1 and result["cpu"]
 
 
@@ -53,7 +57,7 @@ def test_csv_and_markdown_match_the_json(small_table):
     assert [int(r["triangles"]) for r in table] == [r["triangles"] for r in rows]
     with open(os.path.join(out, "scaling.md"), encoding="utf-8") as handle:
         markdown = handle.read()
-    assert "| GOAL | triangles | build (s) |" in markdown
+    assert "| GOAL | triangles | build (s) |" in markdown and "mean nodes / tests per ray |" in markdown
     for row in rows:
         assert "| {} | {} |".format(row["goal"], row["triangles"]) in markdown
     assert "FPS with kd-tree" in small_table[1].stdout  # the printed table
