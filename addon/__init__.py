@@ -15,11 +15,12 @@ bl_info = {
     "category": "3D View",
 }
 
-from . import collisions, operators, props, session, ui  # noqa: E402  (bl_info first for 3.4)
+from . import collisions, cost_legend, operators, props, session, ui  # noqa: E402  (bl_info first for 3.4)
 
 # Registration order: settings first (operators and panels read them), then the operators, the
-# live-collision handlers, the panels and the session's file-load handler.
-_MODULES = (props, operators, collisions, ui, session)
+# live-collision handlers, the panels (and the Cost View legend's icons) and the session's
+# file-load handler.
+_MODULES = (props, operators, collisions, ui, cost_legend, session)
 
 
 def register():

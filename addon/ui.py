@@ -4,7 +4,7 @@ import textwrap
 
 import bpy
 
-from . import collisions, native, session
+from . import collisions, cost_legend, cost_view, native, session
 from .build_params import FIXED
 
 
@@ -117,6 +117,52 @@ class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):
             col.label(text="Linear list: {} FPS".format(_fmt(state.fps_brute)))
 
 
+def _explained(layout, text, topic):
+    """A number the user can hover for what it means (cost_view.EXPLANATIONS[topic])."""
+    layout.operator("kdcast.explain_cost", text=text, emboss=False).topic = topic
+
+
+class KDCAST_PT_cost_view(_NeedsNative, bpy.types.Panel):
+    """Shading: Cost. The counter and its colour scale, then the last cost render's legend, its
+    numbers per pixel and the SAH cost predicted next to the one measured."""
+    bl_label = "Cost View"
+    bl_parent_id = "KDCAST_PT_preview"
+
+    @classmethod
+    def poll(cls, context):
+        return super().poll(context) and context.scene.kdcast.shading == "COST"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.kdcast
+        col = layout.column()
+        col.use_property_split = True
+        col.prop(settings, "cost_counter")
+        _mode_and_number(col, settings, "cost_range_mode", "cost_range_top")
+        cost = session.state().cost
+        if not cost:
+            layout.label(text="Render the preview to see the costs", icon="INFO")
+            return
+        number = cost_view.number
+        low, high = cost["range"]
+        box = layout.box()
+        box.label(text="{} per pixel".format(cost_view.COUNTER_TEXTS[cost["counter"]][0]))
+        legend = box.row(align=True)
+        legend.alignment = "CENTER"
+        _explained(legend, number(low), "legend")
+        for icon in cost_legend.icon_ids():
+            legend.label(text="", icon_value=icon)
+        _explained(legend, number(high), "legend")
+        row = box.row(align=True)
+        _explained(row, "Mean {}".format(number(cost["mean"])), "mean")
+        _explained(row, "99th pct {}".format(number(cost["p99"])), "p99")
+        col = box.column(align=True)
+        col.label(text="SAH cost of a camera ray")
+        row = col.row(align=True)
+        _explained(row, "Predicted {}".format(number(cost["sah_predicted"])), "predicted")
+        _explained(row, "Measured {}".format(number(cost["sah_measured"])), "measured")
+
+
 class KDCAST_PT_boxes(_NeedsNative, bpy.types.Panel):
     bl_label = "Bounding Boxes"
     bl_parent_id = "KDCAST_PT_main"
@@ -172,8 +218,8 @@ class KDCAST_PT_report(_NeedsNative, bpy.types.Panel):
         layout.operator("kdcast.write_report", icon="TEXT")
 
 
-CLASSES = (KDCAST_PT_main, KDCAST_PT_build_settings, KDCAST_PT_preview, KDCAST_PT_boxes,
-           KDCAST_PT_interact, KDCAST_PT_report)
+CLASSES = (KDCAST_PT_main, KDCAST_PT_build_settings, KDCAST_PT_preview, KDCAST_PT_cost_view,
+           KDCAST_PT_boxes, KDCAST_PT_interact, KDCAST_PT_report)
 
 
 def register():

@@ -7,13 +7,14 @@ classes. Each calls the add-on module that holds its logic:
     pick.py     Select Triangle              -> pick.py
     collide.py  Detect Collisions / Clear    -> collisions.py
     report.py   Write Report                 -> report.py
+    cost.py     Cost View's explanations     -> cost_view.py
 """
 
 import bpy
 
-from . import boxes, build, collide, pick, preview, report
+from . import boxes, build, collide, cost, pick, preview, report
 
-_MODULES = (build, preview, boxes, pick, collide, report)
+_MODULES = (build, preview, boxes, pick, collide, report, cost)
 CLASSES = tuple(cls for module in _MODULES for cls in module.CLASSES)
 
 

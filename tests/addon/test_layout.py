@@ -77,7 +77,7 @@ def test_the_cycle_finder_finds_cycles():
 
 
 def test_operator_modules_hold_only_operator_classes():
-    for name in ("boxes", "build", "collide", "pick", "preview", "report"):
+    for name in ("boxes", "build", "collide", "cost", "pick", "preview", "report"):
         path = os.path.join(ADDON, "operators", name + ".py")
         tree = ast.parse(open(path).read())
         for node in tree.body:
@@ -96,7 +96,7 @@ def test_each_operator_module_names_its_logic():
     doc = ast.get_docstring(ast.parse(open(os.path.join(ADDON, "operators", "__init__.py")).read()))
     rows = [line.split() for line in doc.splitlines() if re.match(r"\s+\w+\.py\s", line)]
     named = {row[0] for row in rows}
-    assert named == {"boxes.py", "build.py", "collide.py", "pick.py", "preview.py", "report.py"}
+    assert named == {"boxes.py", "build.py", "collide.py", "cost.py", "pick.py", "preview.py", "report.py"}
     for row in rows:
         for logic in re.findall(r"(\w+\.py)", " ".join(row[row.index("->") + 1:])):
             assert os.path.isfile(os.path.join(ADDON, logic)), logic

@@ -1,0 +1,124 @@
+"""The preview's Cost shading inside Blender: the image and counts are kdcast.render's cost view of
+the exported arrays, the session keeps the numbers the Cost View panel and the report show, and
+the panel draws them (into a recording layout: `blender -b` has no real UI)."""
+
+import bpy
+import numpy as np
+import pytest
+
+from test_preview import HEIGHT, WIDTH, camera_matrices, preview_pixels, render_scene  # noqa: F401
+
+
+class Recorder:
+    """Enough of bpy.types.UILayout for the Cost View panel: records labels and operators."""
+
+    def __init__(self, log):
+        self.log = log
+        self.use_property_split = False
+        self.alignment = "EXPAND"
+
+    def _child(self, *args, **kwargs):
+        return Recorder(self.log)
+
+    box = column = row = split = _child
+
+    def label(self, text="", icon="NONE", icon_value=0):
+        self.log.append(("label", text, icon_value))
+
+    def prop(self, data, name, **kwargs):
+        assert name in data.bl_rna.properties, name
+        self.log.append(("prop", name))
+
+    def operator(self, idname, text="", **kwargs):
+        module, name = idname.split(".")
+        assert getattr(bpy.types, "KDCAST_OT_" + name, None) is not None, idname
+        entry = type("Properties", (), {})()
+        self.log.append(("operator", idname, text, entry))
+        return entry
+
+
+def draw_cost_panel(addon):
+    panel = addon.ui.KDCAST_PT_cost_view
+    assert panel.poll(bpy.context)
+    log = []
+    panel.draw(type("Panel", (), {"layout": Recorder(log)})(), bpy.context)
+    return log
+
+
+def direct_cost_render(addon, kdcast, objects, **kwargs):
+    arrays = addon.session.state().arrays
+    scene = kdcast.Scene(arrays.vertices, arrays.triangles)
+    tree = addon.session.state().tree
+    view_inverse, projection_inverse = camera_matrices(objects["camera"], WIDTH, HEIGHT)
+    image, _, counts = kdcast.render(scene, tree, view_inverse, projection_inverse, WIDTH, HEIGHT,
+                                     np.array(objects["light"].location), shading="cost",
+                                     return_counts=True, **kwargs)
+    return image, counts
+
+
+@pytest.mark.parametrize("counter", ["NODES", "TESTS", "SAH"])
+def test_the_cost_preview_is_kdcast_cost_view(addon, kdcast, render_scene, counter):  # noqa: F811
+    settings = bpy.context.scene.kdcast
+    settings.shading, settings.cost_counter = "COST", counter
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    state = addon.session.state()
+    image, counts = direct_cost_render(addon, kdcast, render_scene, cost=counter.lower())
+    np.testing.assert_allclose(preview_pixels()[..., :3], image, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(state.cost_counts.nodes, counts.nodes)
+    np.testing.assert_array_equal(state.cost_counts.tests, counts.tests)
+    cost = state.cost
+    assert cost["counter"] == counter.lower() and cost["range"] == list(counts.cost_range)
+    assert cost["mean"] == counts.statistics[counter.lower()]["mean"]
+    assert cost["sah_predicted"] == state.stats["sah_cost"]
+    assert cost["sah_measured"] == counts.statistics["sah"]["mean_entered"]
+    assert (counts.nodes > 0).mean() > 0.3  # the camera sees the scene
+
+
+def test_the_panel_shows_the_legend_and_the_numbers(addon, render_scene):  # noqa: F811
+    settings = bpy.context.scene.kdcast
+    settings.shading = "COST"
+    log = draw_cost_panel(addon)
+    assert ("prop", "cost_counter") in log and ("prop", "cost_range_mode") in log
+    assert any(entry[0] == "label" and entry[1].startswith("Render the preview") for entry in log)
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    cost = addon.session.state().cost
+    number = addon.cost_view.number
+    log = draw_cost_panel(addon)
+    explained = {entry[3].topic: entry[2] for entry in log if entry[0] == "operator"}
+    assert set(explained) == {"legend", "mean", "p99", "predicted", "measured"}
+    legend = [entry[2] for entry in log if entry[0] == "operator" and entry[3].topic == "legend"]
+    assert legend == [number(cost["range"][0]), number(cost["range"][1])]  # the legend's two ends
+    assert explained["mean"] == "Mean {}".format(number(cost["mean"]))
+    assert explained["p99"] == "99th pct {}".format(number(cost["p99"]))
+    assert explained["predicted"] == "Predicted {}".format(number(cost["sah_predicted"]))
+    assert explained["measured"] == "Measured {}".format(number(cost["sah_measured"]))
+    # Each number says what it means when hovered.
+    explain = bpy.types.KDCAST_OT_explain_cost
+    for topic in explained:
+        properties = type("Properties", (), {"topic": topic})()
+        assert explain.description(bpy.context, properties) == addon.cost_view.EXPLANATIONS[topic]
+    assert bpy.ops.kdcast.explain_cost(topic="predicted") == {"FINISHED"}
+
+
+def test_the_cost_panel_shows_only_for_the_cost_shading(addon, render_scene):  # noqa: F811
+    settings = bpy.context.scene.kdcast
+    settings.shading = "SIMPLE"
+    assert not addon.ui.KDCAST_PT_cost_view.poll(bpy.context)
+    settings.shading = "COST"
+    assert addon.ui.KDCAST_PT_cost_view.poll(bpy.context)
+
+
+def test_the_report_carries_the_cost_view(addon, render_scene):  # noqa: F811
+    settings = bpy.context.scene.kdcast
+    settings.shading, settings.cost_counter = "COST", "TESTS"
+    settings.cost_range_top = 4.0  # a fixed range
+    assert settings.cost_range_mode == "FIXED"
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    report = addon.report.build_report(bpy.context)
+    assert report["shading"] == "cost"
+    assert report["cost_view"]["range"] == [0.0, 4.0] and report["cost_view"]["range_given"]
+    assert "## Cost view" in addon.report.to_markdown(report)
+    # Another shading leaves no stale cost numbers behind.
+    settings.shading = "SIMPLE"
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    assert addon.report.build_report(bpy.context)["cost_view"] is None
