@@ -171,7 +171,8 @@ public:
     // Per-ray set-up every traversal shares: 1 / direction, the absolute rounding bound of a plane
     // distance per axis, and the segment [t0, t1] of the ray inside the root box (false: misses it).
     template <class Real>
-    bool ray_setup(const RayT<Real>& ray, Vec3<Real>& inv_dir, Vec3<Real>& abs_error, Real& t0, Real& t1) const {
+    KDCAST_ALWAYS_INLINE bool ray_setup(const RayT<Real>& ray, Vec3<Real>& inv_dir, Vec3<Real>& abs_error, Real& t0,
+                                        Real& t1) const {
         if (nodes_.empty()) return false;
         inv_dir = Vec3<Real>(Real(1) / ray.direction.x, Real(1) / ray.direction.y, Real(1) / ray.direction.z);
         // A plane distance (split - o) / d rounds by about eps (|split| + |o|) / |d|, an absolute
@@ -188,8 +189,8 @@ public:
 private:
     // Slab test against the root box: the segment [t0, t1] of the ray inside it.
     template <class Real>
-    bool clip_to_bounds(const RayT<Real>& ray, const Vec3<Real>& inv_dir, const Vec3<Real>& abs_error, Real& t0,
-                        Real& t1) const {
+    KDCAST_ALWAYS_INLINE bool clip_to_bounds(const RayT<Real>& ray, const Vec3<Real>& inv_dir,
+                                             const Vec3<Real>& abs_error, Real& t0, Real& t1) const {
         t0 = ray.tmin;
         t1 = ray.tmax;
         for (int a = 0; a < 3; ++a) {

@@ -5,6 +5,15 @@
 
 #include "kdcast/vec.hpp"
 
+// The per-ray set-up every traversal starts with (the root-box clip, the watertight shear) is
+// part of its hot path: always inlined. GCC otherwise stops inlining it once a module holds
+// enough traversals (the counting copies doubled them), and each ray then pays for the calls.
+#if defined(__GNUC__) || defined(__clang__)
+#define KDCAST_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define KDCAST_ALWAYS_INLINE inline
+#endif
+
 namespace kdcast {
 
 template <class Real>

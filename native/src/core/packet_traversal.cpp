@@ -70,10 +70,14 @@ struct Kernel {
     bool (*any_hit)(const KdTree&, const Ray*, bool*);
     // one ray's leaf (nullptr: one triangle at a time)
     LeafKernel leaf_closest, leaf_any_hit;
-    // The counting twins (ray_counts.hpp), used only when a query asks for stats.
-    bool (*closest_counted)(const KdTree&, const Ray*, Hit*, RayCounts*);
-    bool (*any_hit_counted)(const KdTree&, const Ray*, bool*, RayCounts*);
-    CountedLeafKernel leaf_closest_counted, leaf_any_hit_counted;
+};
+
+// Their counting twins (ray_counts.hpp), used only when a query asks for stats; kept apart so
+// the uncounted queries pick their kernel exactly as before.
+struct CountedKernel {
+    bool (*closest)(const KdTree&, const Ray*, Hit*, RayCounts*);
+    bool (*any_hit)(const KdTree&, const Ray*, bool*, RayCounts*);
+    CountedLeafKernel leaf_closest, leaf_any_hit;
 };
 
 #if KDCAST_HAVE_SIMD
@@ -97,27 +101,38 @@ Kernel kernel() {
     switch (current_simd_level()) {
 #if KDCAST_SIMD_X86
     case SimdLevel::avx512:
-        return {packet_avx512::closest,         packet_avx512::any_hit,
-                packet_avx512::leaf_closest,    packet_avx512::leaf_any_hit,
-                packet_avx512::closest_counted, packet_avx512::any_hit_counted,
-                packet_avx512::leaf_closest_counted, packet_avx512::leaf_any_hit_counted};
+        return {packet_avx512::closest, packet_avx512::any_hit, packet_avx512::leaf_closest,
+                packet_avx512::leaf_any_hit};
     case SimdLevel::avx2:
-        return {packet_avx2::closest,         packet_avx2::any_hit,
-                packet_avx2::leaf_closest,    packet_avx2::leaf_any_hit,
-                packet_avx2::closest_counted, packet_avx2::any_hit_counted,
-                packet_avx2::leaf_closest_counted, packet_avx2::leaf_any_hit_counted};
+        return {packet_avx2::closest, packet_avx2::any_hit, packet_avx2::leaf_closest, packet_avx2::leaf_any_hit};
 #endif
 #if KDCAST_HAVE_SIMD
     default:  // "sse" or "generic"
-        return {packet_base::closest,         packet_base::any_hit,
-                packet_base::leaf_closest,    packet_base::leaf_any_hit,
-                packet_base::closest_counted, packet_base::any_hit_counted,
-                packet_base::leaf_closest_counted, packet_base::leaf_any_hit_counted};
+        return {packet_base::closest, packet_base::any_hit, packet_base::leaf_closest, packet_base::leaf_any_hit};
 #else
     default: return {[](const KdTree&, const Ray*, Hit*) { return false; },
-                     [](const KdTree&, const Ray*, bool*) { return false; }, nullptr, nullptr,
-                     [](const KdTree&, const Ray*, Hit*, RayCounts*) { return false; },
-                     [](const KdTree&, const Ray*, bool*, RayCounts*) { return false; }, nullptr, nullptr};  // "scalar"
+                     [](const KdTree&, const Ray*, bool*) { return false; }, nullptr, nullptr};  // "scalar"
+#endif
+    }
+}
+
+CountedKernel counted_kernel() {
+    switch (current_simd_level()) {
+#if KDCAST_SIMD_X86
+    case SimdLevel::avx512:
+        return {packet_avx512::closest_counted, packet_avx512::any_hit_counted,
+                packet_avx512::leaf_closest_counted, packet_avx512::leaf_any_hit_counted};
+    case SimdLevel::avx2:
+        return {packet_avx2::closest_counted, packet_avx2::any_hit_counted, packet_avx2::leaf_closest_counted,
+                packet_avx2::leaf_any_hit_counted};
+#endif
+#if KDCAST_HAVE_SIMD
+    default:
+        return {packet_base::closest_counted, packet_base::any_hit_counted, packet_base::leaf_closest_counted,
+                packet_base::leaf_any_hit_counted};
+#else
+    default: return {[](const KdTree&, const Ray*, Hit*, RayCounts*) { return false; },
+                     [](const KdTree&, const Ray*, bool*, RayCounts*) { return false; }, nullptr, nullptr};
 #endif
     }
 }
@@ -150,15 +165,13 @@ bool occluded_one(const KdTree& tree, const Ray& ray) {
 }
 
 bool intersect_one(const KdTree& tree, const Ray& ray, Hit& hit, RayCounts& counts) {
-    const Kernel k = kernel();
-    return tree.traverse<false, WatertightTest>(ray, &hit, LeafThroughKernel{k.leaf_closest, k.leaf_closest_counted},
-                                                CountInto{&counts});
+    return tree.traverse<false, WatertightTest>(
+        ray, &hit, LeafThroughKernel{kernel().leaf_closest, counted_kernel().leaf_closest}, CountInto{&counts});
 }
 
 bool occluded_one(const KdTree& tree, const Ray& ray, RayCounts& counts) {
-    const Kernel k = kernel();
-    return tree.traverse<true, WatertightTest>(ray, nullptr, LeafThroughKernel{k.leaf_any_hit, k.leaf_any_hit_counted},
-                                               CountInto{&counts});
+    return tree.traverse<true, WatertightTest>(
+        ray, nullptr, LeafThroughKernel{kernel().leaf_any_hit, counted_kernel().leaf_any_hit}, CountInto{&counts});
 }
 
 void intersect_packet4(const KdTree& tree, const Ray* rays, Hit* hits) {
@@ -200,12 +213,12 @@ void occluded_packet4(const KdTree& tree, const Ray* rays, bool* occluded, RayCo
 }
 
 void intersect_packet(const KdTree& tree, const Ray* rays, Hit* hits, RayCounts* counts) {
-    if (kernel().closest_counted(tree, rays, hits, counts)) return;
+    if (counted_kernel().closest(tree, rays, hits, counts)) return;
     for (int i = 0; i < packet_size; i += 4) intersect_packet4(tree, rays + i, hits + i, counts + i);
 }
 
 void occluded_packet(const KdTree& tree, const Ray* rays, bool* occluded, RayCounts* counts) {
-    if (kernel().any_hit_counted(tree, rays, occluded, counts)) return;
+    if (counted_kernel().any_hit(tree, rays, occluded, counts)) return;
     for (int i = 0; i < packet_size; i += 4) occluded_packet4(tree, rays + i, occluded + i, counts + i);
 }
 
