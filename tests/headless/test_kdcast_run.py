@@ -235,6 +235,45 @@ def test_the_cost_view_writes_its_image_legend_counts_and_numbers(cost_run):
     assert "cost view: tests per pixel" in completed.stdout
 
 
+@pytest.mark.parametrize("counter", ["nodes", "tests"])
+def test_the_cost_view_panel_and_kdcast_run_give_the_same_numbers(run_blender, tmp_path, counter):
+    # The "Done when": the GOAL scene's Cost View panel (reached as a user does, in
+    # cost_panel_in_blender.py) and kdcast_run.py --shading cost on the same scene, camera and size
+    # say the same, to the last digit, and the panel's texts are those numbers.
+    goal, width, height = 1000, 96, 72
+    panel_json = str(tmp_path / "panel.json")
+    completed = run_blender("tests/headless/cost_panel_in_blender.py", panel_json, goal, width, height, counter)
+    assert completed.returncode == 0, describe(completed)
+    with open(panel_json, encoding="utf-8") as handle:
+        panel = json.load(handle)
+    out = str(tmp_path / "run")
+    completed = run_blender(RUN, "--goal", goal, "--out", out, "--shading", "cost", "--cost", counter,
+                            "--width", width, "--height", height, "--no-brute")
+    assert completed.returncode == 0, describe(completed)
+    headless = read_report(out)["cost_view"]
+    for key in ("counter", "range", "mean", "p99", "max", "pixels", "entered", "sah_predicted",
+                "sah_measured", "traversal_cost", "intersection_cost", "per_pixel"):
+        assert panel["cost"][key] == headless[key], key
+    counts = np.load(os.path.join(out, "cost_counts.npz"))
+    assert panel["nodes_sum"] == counts["nodes"].sum() and panel["tests_sum"] == counts["tests"].sum()
+    assert headless["pixels"] == width * height and headless["entered"] > width * height // 4
+    assert headless["sah_predicted"] > 0 and headless["sah_measured"] > 0 and headless["range"][1] > 0
+
+    # What the panel shows: the legend's two ends, then mean, 99th percentile, predicted and
+    # measured, each the number above to three significant digits.
+    buttons = [item["text"] for item in panel["panel"] if item["kind"] == "operator"]
+    assert [text.rsplit(" ", 1)[0] for text in buttons[2:]] == ["Mean", "99th pct", "Predicted", "Measured"]
+    shown = [float(text.rsplit(" ", 1)[-1]) for text in buttons]
+    wanted = headless["range"] + [headless[key] for key in ("mean", "p99", "sah_predicted", "sah_measured")]
+    np.testing.assert_allclose(shown, wanted, rtol=5e-3, atol=5e-3)
+    assert "{} per pixel".format(counter.capitalize() if counter != "tests" else "Triangle Tests") in [
+        item["text"] for item in panel["panel"] if item["kind"] == "label"]
+    # kdcast_run's summary line prints the legend and the SAH costs as the panel shows them.
+    line = next(line for line in completed.stdout.splitlines() if "cost view:" in line)
+    assert "legend {} .. {}".format(buttons[0], buttons[1]) in line, line
+    assert "predicted {}, measured {}".format(buttons[4].split()[-1], buttons[5].split()[-1]) in line, line
+
+
 def test_a_fixed_cost_range(run_blender, tmp_path):
     out = str(tmp_path)
     completed = run_blender(RUN, "--goal", 100, "--out", out, "--shading", "cost", "--cost", "sah",
