@@ -288,6 +288,9 @@ def test_scene_and_accel_must_match(scenes):
         kdcast.render(s["scene"], s["flat_tree"], *args)
     with pytest.raises(ValueError, match=r"intersector must be 'watertight', got 'fast'"):
         kdcast.render(s["scene"], s["tree"], *args, intersector="fast")
+    for kw in (dict(shading="cost"), dict(return_counts=True)):
+        with pytest.raises(ValueError, match=r"shading='cost' and return_counts=True need a KdTree or BruteForce"):
+            kdcast.render(s["scene"], s["tree"], *args, **kw)
     fewer = kdcast.InstanceScene(s["meshes"][:2], s["objects"], **s["materials"])
     with pytest.raises(ValueError, match=r"the InstanceTree has 3 meshes, the InstanceScene 2"):
         kdcast.render(fewer, s["tree"], *args)
