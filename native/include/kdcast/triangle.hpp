@@ -28,6 +28,7 @@ struct RayShearT {
     Real sx = 0, sy = 0, sz = 1;
     Real ox = 0, oy = 0, oz = 0;  // origin[kx], origin[ky], origin[kz]
 
+    RayShearT() = default;
     explicit RayShearT(const RayT<Real>& ray) : origin(ray.origin) {
         Vec3<Real> ad = abs(ray.direction);
         kz = max_axis(ad);

@@ -122,6 +122,50 @@ KDCAST_SIMD_INLINE bool any(const M (&m)[G]) {
     return any(r);
 }
 
+// The nine corner coordinates of n <= W triangles (refs[0..n)) as nine vectors, lane j holding
+// triangle j's: column q is coordinate q of p0.x, p0.y, ..., p2.z. Lanes from n on repeat
+// triangle n - 1. The first eight coordinates of each triangle are one unaligned load (the
+// triangle is 36 bytes) and a transpose; the ninth is gathered lane by lane.
+template <int W, class F = typename Lanes<W>::f>
+KDCAST_SIMD_INLINE void corner_columns(const TriangleVertices* corners, const std::uint32_t* refs, std::uint32_t n,
+                                       F (&column)[9]) {
+    static_assert(W == 4 || W == 8, "leaf groups are four or eight triangles");
+    const float* tri[W];
+    for (int j = 0; j < W; ++j) tri[j] = corners[refs[std::min<std::uint32_t>(std::uint32_t(j), n - 1)]].coordinates();
+    if constexpr (W == 8) {
+        F r[8];
+        for (int j = 0; j < 8; ++j) r[j] = load<F>(tri[j]);
+        // 8 x 8 transpose: pairs of rows interleaved, then pairs of pairs, then the 128-bit halves.
+        F t[8], u[8];
+        for (int j = 0; j < 8; j += 2) {
+            t[j] = __builtin_shufflevector(r[j], r[j + 1], 0, 8, 1, 9, 4, 12, 5, 13);
+            t[j + 1] = __builtin_shufflevector(r[j], r[j + 1], 2, 10, 3, 11, 6, 14, 7, 15);
+        }
+        for (int j = 0; j < 8; j += 4) {
+            u[j] = __builtin_shufflevector(t[j], t[j + 2], 0, 1, 8, 9, 4, 5, 12, 13);
+            u[j + 1] = __builtin_shufflevector(t[j], t[j + 2], 2, 3, 10, 11, 6, 7, 14, 15);
+            u[j + 2] = __builtin_shufflevector(t[j + 1], t[j + 3], 0, 1, 8, 9, 4, 5, 12, 13);
+            u[j + 3] = __builtin_shufflevector(t[j + 1], t[j + 3], 2, 3, 10, 11, 6, 7, 14, 15);
+        }
+        for (int q = 0; q < 4; ++q) {
+            column[q] = __builtin_shufflevector(u[q], u[q + 4], 0, 1, 2, 3, 8, 9, 10, 11);
+            column[q + 4] = __builtin_shufflevector(u[q], u[q + 4], 4, 5, 6, 7, 12, 13, 14, 15);
+        }
+    } else {
+        for (int half = 0; half < 2; ++half) {
+            F r[4];
+            for (int j = 0; j < 4; ++j) r[j] = load<F>(tri[j] + 4 * half);
+            const F t0 = __builtin_shufflevector(r[0], r[1], 0, 4, 1, 5), t1 = __builtin_shufflevector(r[2], r[3], 0, 4, 1, 5);
+            const F t2 = __builtin_shufflevector(r[0], r[1], 2, 6, 3, 7), t3 = __builtin_shufflevector(r[2], r[3], 2, 6, 3, 7);
+            column[4 * half] = __builtin_shufflevector(t0, t1, 0, 1, 4, 5);
+            column[4 * half + 1] = __builtin_shufflevector(t0, t1, 2, 3, 6, 7);
+            column[4 * half + 2] = __builtin_shufflevector(t2, t3, 0, 1, 4, 5);
+            column[4 * half + 3] = __builtin_shufflevector(t2, t3, 2, 3, 6, 7);
+        }
+    }
+    for (int j = 0; j < W; ++j) column[8][j] = tri[j][8];
+}
+
 }  // namespace simd
 
 // The watertight test's per-ray constants for a packet of G groups of W lanes (the axes are common).
@@ -221,6 +265,29 @@ KDCAST_SIMD_INLINE bool packet_shear(const Ray* rays, PacketShear<W, G>& shear) 
     }
     return true;
 }
+
+// Triangles per group of leaf_lanes: eight (one AVX2 vector; AVX-512's sixteen would mostly test
+// padding, leaves hold a few triangles), four where the lanes are four wide.
+constexpr int leaf_width = KDCAST_PACKET_LANES < 8 ? KDCAST_PACKET_LANES : 8;
+// What one lane's group of leaf_width triangles costs, in packet triangle tests of one group:
+// the gather and transpose of the corners about doubles a test.
+constexpr std::uint32_t lane_block_cost = 2;
+
+// Whether a leaf of `count` triangles costs less lane by lane (each active lane tests the
+// triangles leaf_width at a time, gathering them first) than as a packet (each triangle against
+// every group with an active lane).
+template <int W, int G>
+KDCAST_SIMD_INLINE bool lane_by_lane_pays(int active_bits, std::uint32_t count) {
+    int groups = 0;
+    for (int g = 0; g < G; ++g) groups += (active_bits >> (W * g)) & ((1 << W) - 1) ? 1 : 0;
+    const std::uint32_t blocks = (count + leaf_width - 1) / leaf_width;
+    return std::uint32_t(__builtin_popcount(unsigned(active_bits))) * blocks * lane_block_cost < count * std::uint32_t(groups);
+}
+
+template <int W, int G, bool AnyHit, class F, class M>
+KDCAST_SIMD_INLINE void leaf_lane_by_lane(const KdTree& tree, const std::uint32_t* refs, std::uint32_t count,
+                                          const Ray* rays, const PacketShear<W, G>& shear, int lanes, F* closest,
+                                          F* best_u, F* best_v, M* best_triangle, M* found);
 
 // The packet traversal of W*G compatible rays. Closest hit (AnyHit false): fills hits. Any hit:
 // returns the lanes that hit something, and stops once all lanes that entered the tree have.
@@ -327,6 +394,15 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
                 }
                 const std::uint32_t count = node.ref_count();
                 const std::uint32_t* refs = all_refs + node.first_ref();
+                // Few active lanes: each tests the leaf several triangles at a time, as a single
+                // ray does, instead of the whole packet testing one triangle at a time.
+                const int active_bits = simd::bits(active);
+                if (lane_by_lane_pays<W, G>(active_bits, count)) {
+                    leaf_lane_by_lane<W, G, AnyHit>(tree, refs, count, rays, shear, active_bits, closest, best_u,
+                                                    best_v, best_triangle, found);
+                    if (AnyHit && simd::bits(found) == entered) return entered;
+                    goto next_node;
+                }
                 for (std::uint32_t i = 0; i < count; ++i) {
                     const std::uint32_t tri = refs[i];
                     const SplatTriangle<W> corner = splat_triangle<W>(corners[tri], shear.kx, shear.ky, shear.kz);
@@ -359,6 +435,7 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
                     if (AnyHit && simd::bits(found) == entered) return entered;
                 }
             }
+        next_node:
             if (todo_size == 0) break;
             const Todo& next = todo[--todo_size];
             node_index = next.node;
@@ -423,18 +500,14 @@ KDCAST_SIMD_INLINE bool leaf_lanes(const KdTree& tree, const std::uint32_t* refs
     const M lane = simd::load<M>(lane_index);
     for (std::uint32_t first = 0; first < count; first += W) {
         const std::uint32_t n = std::min<std::uint32_t>(W, count - first);
-        // The group's corners in the shear's axis order, coordinate by coordinate; lanes past the
-        // leaf's end repeat its last triangle and are masked off.
-        alignas(64) float c[9][W];
-        for (int j = 0; j < W; ++j) {
-            const float* c9 = corners[refs[first + std::min<std::uint32_t>(std::uint32_t(j), n - 1)]].coordinates();
-            for (int q = 0; q < 3; ++q)
-                for (int a = 0; a < 3; ++a) c[3 * q + a][j] = c9[3 * q + k[a]];
-        }
-        const F az = simd::load<F>(c[2]) - oz, bz = simd::load<F>(c[5]) - oz, cz = simd::load<F>(c[8]) - oz;
-        const F ax = (simd::load<F>(c[0]) - ox) - sx * az, ay = (simd::load<F>(c[1]) - oy) - sy * az;
-        const F bx = (simd::load<F>(c[3]) - ox) - sx * bz, by = (simd::load<F>(c[4]) - oy) - sy * bz;
-        const F cx = (simd::load<F>(c[6]) - ox) - sx * cz, cy = (simd::load<F>(c[7]) - oy) - sy * cz;
+        // The group's corners, coordinate by coordinate (lanes past the leaf's end repeat its last
+        // triangle and are masked off), then picked in the shear's axis order.
+        F c[9];
+        simd::corner_columns<W>(corners, refs + first, n, c);
+        const F az = c[k[2]] - oz, bz = c[3 + k[2]] - oz, cz = c[6 + k[2]] - oz;
+        const F ax = (c[k[0]] - ox) - sx * az, ay = (c[k[1]] - oy) - sy * az;
+        const F bx = (c[3 + k[0]] - ox) - sx * bz, by = (c[3 + k[1]] - oy) - sy * bz;
+        const F cx = (c[6 + k[0]] - ox) - sx * cz, cy = (c[6 + k[1]] - oy) - sy * cz;
         F u = cx * by - cy * bx;
         F v = ax * cy - ay * cx;
         F w = bx * ay - by * ax;
@@ -474,9 +547,37 @@ KDCAST_SIMD_INLINE bool leaf_lanes(const KdTree& tree, const std::uint32_t* refs
     return false;
 }
 
-// Triangles per group of leaf_lanes: eight (one AVX2 vector; AVX-512's sixteen would mostly test
-// padding, leaves hold a few triangles), four where the lanes are four wide.
-constexpr int leaf_width = KDCAST_PACKET_LANES < 8 ? KDCAST_PACKET_LANES : 8;
+// A packet's leaf, lane by lane: each active lane runs the single ray's leaf test (leaf_lanes) on
+// its own best hit, which it then writes back. leaf_lanes keeps the packet's tie rule (the nearer
+// hit, then the lower index), so the hits are the ones the packet loop finds.
+template <int W, int G, bool AnyHit, class F, class M>
+KDCAST_SIMD_INLINE void leaf_lane_by_lane(const KdTree& tree, const std::uint32_t* refs, std::uint32_t count,
+                                          const Ray* rays, const PacketShear<W, G>& shear, int lanes, F* closest,
+                                          F* best_u, F* best_v, M* best_triangle, M* found) {
+    RayShear s;
+    s.kx = shear.kx; s.ky = shear.ky; s.kz = shear.kz;
+    for (; lanes; lanes &= lanes - 1) {
+        const int i = __builtin_ctz(unsigned(lanes)), g = i / W, k = i % W;
+        s.sx = shear.sx[i]; s.sy = shear.sy[i]; s.sz = shear.sz[i];
+        s.ox = shear.ox[i]; s.oy = shear.oy[i]; s.oz = shear.oz[i];
+        KdTree::BestHit<float> best{closest[g][k]};
+        if (found[g][k]) {
+            best.triangle = best_triangle[g][k];
+            best.u = best_u[g][k];
+            best.v = best_v[g][k];
+        }
+        const bool answered = leaf_lanes<leaf_width, AnyHit>(tree, refs, count, rays[i], s, best);
+        if (AnyHit) {
+            if (answered) found[g][k] = -1;
+        } else if (best.triangle >= 0) {
+            closest[g][k] = best.closest;
+            best_u[g][k] = best.u;
+            best_v[g][k] = best.v;
+            best_triangle[g][k] = best.triangle;
+            found[g][k] = -1;
+        }
+    }
+}
 
 // This copy's entry points: packet_size rays as KDCAST_PACKET_GROUPS groups of
 // KDCAST_PACKET_LANES lanes (the layout that suits its instruction set), chosen by the dispatch in
