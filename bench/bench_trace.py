@@ -62,14 +62,16 @@ def scene_mesh_and_camera(name):
 # Each peer: build(vertices, triangles) -> structure; query(structure, kind, o, d, t_max, threads)
 # -> (triangle or occluded array); threads it can use (None: any).
 
-def kdcast_peer():
+def kdcast_peer(build_arguments=None, query_arguments=None):
+    build_arguments, query_arguments = build_arguments or {}, query_arguments or {}
+
     def build(v, tri):
-        return kdcast.KdTree(v, tri, threads=1)
+        return kdcast.KdTree(v, tri, threads=1, **build_arguments)
 
     def query(tree, kind, o, d, t_max, threads):
         if kind == "shadow":
-            return np.asarray(tree.occluded(o, d, t_max, threads=threads))
-        return np.asarray(tree.intersect(o, d, t_max=t_max, threads=threads).triangle)
+            return np.asarray(tree.occluded(o, d, t_max, threads=threads, **query_arguments))
+        return np.asarray(tree.intersect(o, d, t_max=t_max, threads=threads, **query_arguments).triangle)
     return build, query, None
 
 
@@ -127,7 +129,8 @@ def run_scene(name, args):
                                          "rays": {k: int(len(r[0])) for k, r in rays.items()}, "peers": {}}
     for peer in args.peers:
         try:
-            build, query, threads = PEERS[peer]()
+            build, query, threads = (kdcast_peer(args.kdcast_build, args.kdcast_query) if peer == "kdcast"
+                                     else PEERS[peer]())
         except ImportError as exc:
             print("  {} unavailable: {}".format(peer, exc))
             continue
@@ -213,6 +216,19 @@ def table(records, threads, info):
     return "\n".join(lines) + "\n"
 
 
+def keyword_arguments(text):
+    """{'name': value} from 'name=value,...' (values as Python literals where they parse)."""
+    import ast
+    out = {}
+    for item in filter(None, text.split(",")):
+        name, _, value = item.partition("=")
+        try:
+            out[name.strip()] = ast.literal_eval(value.strip())
+        except (ValueError, SyntaxError):
+            out[name.strip()] = value.strip()
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", default=DEFAULT_SCENES, help="comma-separated (default %(default)s)")
@@ -221,12 +237,18 @@ def main(argv=None):
     parser.add_argument("--threads", default="1,2")
     parser.add_argument("--camera-size", type=int, default=512)
     parser.add_argument("--out", default="out/bench_trace.json")
+    parser.add_argument("--kdcast-build", default="", metavar="NAME=VALUE,...",
+                        help="KdTree arguments other than the defaults, e.g. leaf_block=1")
+    parser.add_argument("--kdcast-query", default="", metavar="NAME=VALUE,...",
+                        help="intersect / occluded arguments other than the defaults, e.g. ray_order=given")
     args = parser.parse_args(argv)
+    args.kdcast_build, args.kdcast_query = keyword_arguments(args.kdcast_build), keyword_arguments(args.kdcast_query)
     args.peers = [p for p in args.peers.split(",") if p]
     args.threads = [int(t) for t in args.threads.split(",") if t]
     info = bench_core.machine_info()
     info.update({"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
                  "rounds": args.rounds, "camera_size": args.camera_size,
+                 "kdcast_build": args.kdcast_build, "kdcast_query": args.kdcast_query,
                  "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS")})
     print("kdcast {} ({}) on {} ({} CPUs), {}".format(info["kdcast"], info["simd_level"], info["cpu_model"],
                                                         info["cpus"], info["date"]), flush=True)

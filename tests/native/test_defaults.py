@@ -48,7 +48,8 @@ def collide(name, value):
 # Each setting with the calls that take it.
 CALLS = {
     "traversal_cost": [build], "intersection_cost": [build], "empty_bonus": [build],
-    "max_depth": [build], "clip": [build], "leaf_size": [build], "max_duplication": [build],
+    "max_depth": [build], "clip": [build], "leaf_size": [build], "leaf_block": [build],
+    "max_duplication": [build],
     "algorithm": [build], "threads": [build, query, render, collide],
     "intersector": [query, render], "shading": [render], "shadows": [render],
     "smooth_normals": [render], "shadow_offset": [render], "width": [render], "height": [render],

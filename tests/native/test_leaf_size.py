@@ -42,15 +42,16 @@ def subtree_triangles(tree):
     return sets
 
 
-# goal_scene(10000) as the SAH alone builds it: 36,353 nodes before leaf_size existed, and
-# 36,977 since the root voxel is the scene's box grown by a sliver (sweep_builder.cpp, root_voxel),
-# which lets the SAH cut off the empty space above the floor.
+# goal_scene(10000) as the SAH alone builds it with Wald & Havran's cost (leaf_block=1): 36,353
+# nodes before leaf_size existed, and 36,977 since the root voxel is the scene's box grown by a
+# sliver (sweep_builder.cpp, root_voxel), which lets the SAH cut off the empty space above the
+# floor. The default leaf_block (test_leaf_block.py) builds another tree, checked there.
 GOAL_10K_NODES = 36977
 
 
 def test_default_leaf_size_builds_the_same_tree_as_before():
     mesh = geometry.goal_scene(10000)
-    default, explicit = kdcast.KdTree(*mesh), kdcast.KdTree(*mesh, leaf_size=0)
+    default, explicit = kdcast.KdTree(*mesh, leaf_block=1), kdcast.KdTree(*mesh, leaf_size=0, leaf_block=1)
     assert default.stats["nodes"] == GOAL_10K_NODES
     assert tree_digest(default) == tree_digest(explicit)
     for key in ("nodes", "leaves", "references", "sah_cost", "min_depth", "max_depth"):

@@ -4,6 +4,8 @@ Expected values come from hand-made inputs and from an independent Python recomp
 documented algorithm (Wald & Havran 2006, section 4.2):
   C(p) = lambda(p) * [K_T + K_I * (SA_L/SA * N_L + SA_R/SA * N_R)],
   lambda = empty_bonus when one side has no triangles, leaf cost K_I * N, split iff C < K_I * N.
+These run with leaf_block=1, the paper's one test per triangle. With leaf_block=B every N above
+is ceil(N / B), the tests a leaf of N triangles costs when it takes B at a time: the last tests.
 Costs are compared to 1e-6 relative: the cost parameters may be stored as float32 (0.8 -> 0.8f).
 """
 import os
@@ -31,8 +33,9 @@ def surface_area(lower, upper):
 
 
 def sah_cost(lower, upper, axis, position, n_left, n_right, traversal_cost=15.0, intersection_cost=20.0,
-             empty_bonus=0.8):
+             empty_bonus=0.8, leaf_block=1):
     """The documented split cost, recomputed from scratch in float64."""
+    n_left, n_right = -(-n_left // leaf_block), -(-n_right // leaf_block)  # tests: ceil(N / B)
     lower, upper = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
     left_upper, right_lower = upper.copy(), lower.copy()
     left_upper[axis] = right_lower[axis] = position
@@ -43,6 +46,7 @@ def sah_cost(lower, upper, axis, position, n_left, n_right, traversal_cost=15.0,
 
 
 def trace(mesh, voxel=UNIT, **kw):
+    kw.setdefault("leaf_block", 1)  # Wald & Havran's cost model, one test per triangle
     return kdcast.sweep_trace(mesh[0], mesh[1], np.asarray(voxel[0], np.float32), np.asarray(voxel[1], np.float32), **kw)
 
 
@@ -75,6 +79,26 @@ def test_two_boxes_with_a_gap_split_in_the_gap():
     assert best["cost"] == pytest.approx(335.0, rel=1e-6)
     assert tr["leaf_cost"] == pytest.approx(20.0 * 24)
     assert tr["split"] is True
+
+
+def test_leaf_block_charges_one_test_per_block_of_a_leafs_triangles():
+    # The two boxes again, 12 triangles each. Tested four at a time, each box's 12 are 3 tests:
+    # x = 0.3 with the planar ones left costs 15 + 20 (3.2/6 * 3 + 4.8/6 * 3) = 95, with them
+    # right (10 | 14: 3 and 4 tests) 15 + 20 (3.2/6 * 3 + 4.8/6 * 4) = 111; the leaf 20 * 6 = 120.
+    mesh = geometry.combine(geometry.subdivided_cube(1, (0, 0, 0), (0.3, 1, 1)),
+                            geometry.subdivided_cube(1, (0.7, 0, 0), (1, 1, 1)))
+    tr = trace(mesh, leaf_block=4)
+    xs = candidates_on(tr, 0)
+    assert xs[0][5] == pytest.approx(95.0, rel=1e-6)
+    assert xs[0][6] == pytest.approx(111.0, rel=1e-6)
+    assert tr["leaf_cost"] == pytest.approx(120.0)
+    assert tr["best"]["cost"] == pytest.approx(95.0, rel=1e-6) and tr["split"] is True
+    # Eight at a time: 2 tests a box, 15 + 20 (3.2/6 * 2 + 4.8/6 * 2) = 68.3 against a leaf of
+    # 3 tests, 60: the node the per-triangle model splits stays one leaf.
+    wide = trace(mesh, leaf_block=8)
+    assert wide["leaf_cost"] == pytest.approx(60.0)
+    assert wide["best"]["cost"] == pytest.approx(15 + 20 * (3.2 / 6 * 2 + 4.8 / 6 * 2), rel=1e-6)
+    assert wide["split"] is False
 
 
 def test_planar_triangles_in_one_plane_split_off_by_that_plane():
@@ -239,8 +263,10 @@ SOUP_KINDS = st.sampled_from(["random", "grid", "planar", "sliver", "spanning"])
 
 
 @given(seed=st.integers(0, 2**32 - 1), kind=SOUP_KINDS, n=st.integers(1, 40),
-       traversal_cost=st.floats(0.5, 50.0), intersection_cost=st.floats(1.0, 50.0), empty_bonus=st.floats(0.1, 1.0))
-def test_every_step_matches_a_python_recomputation(seed, kind, n, traversal_cost, intersection_cost, empty_bonus):
+       traversal_cost=st.floats(0.5, 50.0), intersection_cost=st.floats(1.0, 50.0), empty_bonus=st.floats(0.1, 1.0),
+       leaf_block=st.sampled_from([1, 2, 3, 4, 8, 64]))
+def test_every_step_matches_a_python_recomputation(seed, kind, n, traversal_cost, intersection_cost, empty_bonus,
+                                                   leaf_block):
     rng = np.random.default_rng(seed)
     mesh = geometry.adversarial_soup(rng, {kind: n})
     corners = geometry.corners_of(mesh)
@@ -253,7 +279,8 @@ def test_every_step_matches_a_python_recomputation(seed, kind, n, traversal_cost
     # The voxel is the soup's bounding box: clipping changes nothing, so the trace's events are
     # exactly the triangles' own float32 bounds.
     lower, upper = corners.min(axis=(0, 1)), corners.max(axis=(0, 1))
-    costs = dict(traversal_cost=traversal_cost, intersection_cost=intersection_cost, empty_bonus=empty_bonus)
+    costs = dict(traversal_cost=traversal_cost, intersection_cost=intersection_cost, empty_bonus=empty_bonus,
+                 leaf_block=leaf_block)
     tr = trace(mesh, (lower, upper), **costs)
 
     all_candidates = []
@@ -273,7 +300,7 @@ def test_every_step_matches_a_python_recomputation(seed, kind, n, traversal_cost
             assert c[6] == pytest.approx(sah_cost(lower, upper, axis, c[1], c[2], c[3] + c[4], **costs), rel=1e-6)
         all_candidates += got
 
-    assert tr["leaf_cost"] == pytest.approx(intersection_cost * len(corners), rel=1e-6)
+    assert tr["leaf_cost"] == pytest.approx(intersection_cost * -(-len(corners) // leaf_block), rel=1e-6)
     if not all_candidates:
         assert tr["best"] is None and tr["split"] is False
         return

@@ -172,19 +172,21 @@ def test_invariants_on_closed_meshes_and_scenes(scene, clip):
 
 
 def test_sah_cost_matches_the_tree():
-    """stats["sah_cost"] = sum over nodes of SA(node)/SA(root) * (K_T for interior, K_I * n for leaves)."""
+    """stats["sah_cost"] = sum over nodes of SA(node)/SA(root) * (K_T for interior, K_I * ceil(n / B)
+    for leaves of n triangles, B = leaf_block)."""
     mesh = geometry.goal_scene(2000)
-    for kt, ki in ((15.0, 20.0), (1.0, 80.0)):
-        tree = kdcast.KdTree(*mesh, traversal_cost=kt, intersection_cost=ki)
+    default_block = kdcast.DEFAULTS["leaf_block"].default
+    for kt, ki, block in ((15.0, 20.0, 1), (1.0, 80.0, 1), (15.0, 20.0, 3), (15.0, 20.0, default_block)):
+        tree = kdcast.KdTree(*mesh, traversal_cost=kt, intersection_cost=ki, leaf_block=block)
         lower, upper, depth, _, children = tree_structure(tree)
         e = upper - lower
         area = 2 * (e[:, 0] * e[:, 1] + e[:, 1] * e[:, 2] + e[:, 2] * e[:, 0])
         sizes = np.array([len(x) if x is not None else 0 for x in tree.leaf_triangles()])
         leaf = np.array([not c for c in children])
-        expected = np.sum(area / area[0] * np.where(leaf, ki * sizes, kt))
+        expected = np.sum(area / area[0] * np.where(leaf, ki * -(-sizes // block), kt))
         assert tree.stats["sah_cost"] == pytest.approx(expected, rel=1e-4)
         # The tree is worth building: cheaper than one leaf holding everything.
-        assert tree.stats["sah_cost"] < ki * len(mesh[1])
+        assert tree.stats["sah_cost"] < ki * -(-len(mesh[1]) // block)
 
 
 @pytest.mark.parametrize("n", [1, 2, 7, 100, 1000, 12345, 10**6])

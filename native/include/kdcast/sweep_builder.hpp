@@ -60,6 +60,12 @@ struct SweepConfig {
     // (a faster build and shallower tree, at the price of more tests per ray). 0 lets the SAH
     // decide everywhere: the trees are then exactly those built without this setting.
     std::uint32_t leaf_size = 0;
+    // Triangles a leaf test takes together: the SAH charges K_I per block of this many triangles
+    // of a leaf, not per triangle, since the traversal tests a leaf's triangles several at a time
+    // (eight lanes on AVX2, four where packets test a triangle per ray). 1 is Wald & Havran's
+    // cost model, one test per triangle. 4, measured on scans and synthetic scenes, gives leaves
+    // of about eight triangles: faster rays of every kind, half the memory and a faster build.
+    std::uint32_t leaf_block = 4;
     // Worker threads for the build (<= 0: all cores, Python's threads=None). Parallel subtrees
     // give the same tree.
     int threads = 0;
@@ -81,6 +87,9 @@ struct SweepLimits {
     static constexpr float min_max_duplication = 1.0f;
     // More than the triangles a tree can hold, so any leaf size a mesh can use.
     static constexpr std::uint32_t max_leaf_size = std::uint32_t(1) << 30;
+    // At least one triangle per block; at most as many as leaf_size allows.
+    static constexpr std::uint32_t min_leaf_block = 1;
+    static constexpr std::uint32_t max_leaf_block = std::uint32_t(1) << 30;
 };
 
 // Which child the triangles lying in the split plane go to.

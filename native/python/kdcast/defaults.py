@@ -78,6 +78,9 @@ _DOCS = {
             "triangle bounds, a faster build of a slower tree)",
     "leaf_size": "nodes with at most this many triangles become leaves without a sweep; 0 lets the "
                  "SAH decide every leaf",
+    "leaf_block": "the SAH charges intersection_cost per block of this many triangles of a leaf, "
+                  "since a leaf test takes several at once; 1 charges it per triangle (Wald & "
+                  "Havran's cost model)",
     "max_duplication": "bound on reference growth: at most this many references per triangle "
                        "(inf: no bound)",
     "algorithm": "'nlog2n' sorts every node's events, 'nlogn' sorts once at the root; the same tree",

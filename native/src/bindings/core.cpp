@@ -100,12 +100,17 @@ py::array_t<bool> occluded_batch(const Accel& accel, const py::handle& origins, 
 SweepConfig make_config(double traversal_cost, double intersection_cost, double empty_bonus,
                         const std::optional<int>& max_depth, bool clip, const py::handle& threads,
                         double max_duplication = SweepConfig().max_duplication,
-                        long long leaf_size = SweepConfig().leaf_size) {
+                        long long leaf_size = SweepConfig().leaf_size,
+                        long long leaf_block = SweepConfig().leaf_block) {
     SweepConfig c;
     if (leaf_size < 0 || leaf_size > (long long)SweepLimits::max_leaf_size)
         throw py::value_error("leaf_size must be in [0, 2^30] (0: the SAH decides every leaf), got " +
                               std::to_string(leaf_size));
     c.leaf_size = std::uint32_t(leaf_size);
+    if (leaf_block < (long long)SweepLimits::min_leaf_block || leaf_block > (long long)SweepLimits::max_leaf_block)
+        throw py::value_error("leaf_block must be in [1, 2^30] (1: one test per triangle, Wald & Havran's cost), got " +
+                              std::to_string(leaf_block));
+    c.leaf_block = std::uint32_t(leaf_block);
     c.max_duplication = float(max_duplication);
     c.traversal_cost = float(traversal_cost);
     c.intersection_cost = float(intersection_cost);
@@ -132,9 +137,10 @@ SweepConfig make_config(double traversal_cost, double intersection_cost, double 
 std::shared_ptr<KdTree> build_tree(const py::handle& vertices, const py::handle& triangles, double traversal_cost,
                                    double intersection_cost, double empty_bonus, std::optional<int> max_depth,
                                    bool clip, const py::handle& threads, const py::handle& progress,
-                                   double max_duplication, long long leaf_size, const std::string& algorithm) {
+                                   double max_duplication, long long leaf_size, long long leaf_block,
+                                   const std::string& algorithm) {
     SweepConfig config = make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads,
-                                     max_duplication, leaf_size);
+                                     max_duplication, leaf_size, leaf_block);
     config.algorithm = choice_arg(build_algorithms, algorithm, "algorithm");
     const SweepBuilder builder(config);
     if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
@@ -243,10 +249,11 @@ BBox3f voxel_arg(const py::handle& lower, const py::handle& upper) {
 
 py::dict sweep_trace(const py::handle& vertices, const py::handle& triangles, const py::handle& voxel_lower,
                      const py::handle& voxel_upper, double traversal_cost, double intersection_cost,
-                     double empty_bonus, bool clip) {
+                     double empty_bonus, bool clip, long long leaf_block) {
     const Mesh mesh = mesh_from_arrays(vertices, triangles);
     const BBox3f voxel = voxel_arg(voxel_lower, voxel_upper);
-    const SweepBuilder builder(make_config(traversal_cost, intersection_cost, empty_bonus, std::nullopt, clip, py::int_(1)));
+    const SweepBuilder builder(make_config(traversal_cost, intersection_cost, empty_bonus, std::nullopt, clip, py::int_(1),
+                                           SweepConfig().max_duplication, SweepConfig().leaf_size, leaf_block));
     const SweepTrace tr = builder.trace(mesh, voxel);
     py::list events, groups, candidates;
     for (int axis = 0; axis < 3; ++axis) {
@@ -307,9 +314,11 @@ void bind_core(py::module_& m) {
              py::arg("empty_bonus") = decimal(defaults.empty_bonus), py::arg("max_depth") = py::none(),
              py::arg("clip") = defaults.clip, py::arg("threads") = py::none(), py::arg("progress") = py::none(),
              py::arg("max_duplication") = decimal(defaults.max_duplication), py::arg("leaf_size") = defaults.leaf_size,
-             py::arg("algorithm") = name_of(build_algorithms, defaults.algorithm),
+             py::arg("leaf_block") = defaults.leaf_block, py::arg("algorithm") = name_of(build_algorithms, defaults.algorithm),
              "Builds the tree. max_duplication bounds the references at that many per triangle.\n"
              "leaf_size: nodes with at most this many triangles become leaves without a sweep (0: SAH only).\n"
+             "leaf_block: the SAH charges intersection_cost per block of this many triangles of a leaf\n"
+             "(a leaf test takes several at once); 1 charges it per triangle, Wald & Havran's model.\n"
              "algorithm: 'nlog2n' (sort every node's events) or 'nlogn' (sort once at the root, then\n"
              "splice and merge); both build the identical tree.\n"
              "progress(fraction) -> bool is called from this thread about every 40 ms;\n"
@@ -363,7 +372,7 @@ void bind_core(py::module_& m) {
     m.def("sweep_trace", &sweep_trace, py::arg("vertices"), py::arg("triangles"), py::arg("voxel_lower"),
           py::arg("voxel_upper"), py::kw_only(), py::arg("traversal_cost") = decimal(defaults.traversal_cost),
           py::arg("intersection_cost") = decimal(defaults.intersection_cost), py::arg("empty_bonus") = decimal(defaults.empty_bonus),
-          py::arg("clip") = defaults.clip,
+          py::arg("clip") = defaults.clip, py::arg("leaf_block") = defaults.leaf_block,
           "Runs gather / sort / group / sweep / terminate / split-plane at one node and returns what each saw.");
 
     m.def("_sweep_step_locations", [] {

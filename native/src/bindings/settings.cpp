@@ -50,6 +50,7 @@ py::dict settings() {
     d["max_depth"] = number(none, integer(0), integer(KdTree::max_supported_depth));  // None: automatic
     d["clip"] = flag(build.clip);
     d["leaf_size"] = number(integer(build.leaf_size), integer(0), integer(L::max_leaf_size));
+    d["leaf_block"] = number(integer(build.leaf_block), integer(L::min_leaf_block), integer(L::max_leaf_block));
     d["max_duplication"] = number(real(build.max_duplication), real(L::min_max_duplication), real(inf));
     d["algorithm"] = choice(build_algorithms, build.algorithm);
     // Queries, kdcast.render and kdcast.collide

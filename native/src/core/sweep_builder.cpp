@@ -58,13 +58,16 @@ inline double split_growth(const SplitCandidate& split, std::size_t n) {
 
 struct CostModel {
     double traversal, intersection, empty_bonus;
+    std::uint32_t leaf_block;  // triangles one leaf test takes together (SweepConfig::leaf_block)
 
+    // The tests a leaf of n triangles costs: one per block of leaf_block (n for blocks of 1).
+    double tests(std::size_t n) const { return double((std::uint64_t(n) + leaf_block - 1) / leaf_block); }
     // C_V(p) for N_L / N_R triangles in children of areas sa_left / sa_right (the parent's is sa).
     double split_cost(double sa, double sa_left, double sa_right, std::uint32_t n_left, std::uint32_t n_right) const {
         const double lambda = (n_left == 0 || n_right == 0) ? empty_bonus : 1.0;
-        return lambda * (traversal + intersection * (sa_left / sa * n_left + sa_right / sa * n_right));
+        return lambda * (traversal + intersection * (sa_left / sa * tests(n_left) + sa_right / sa * tests(n_right)));
     }
-    double leaf_cost(std::size_t n) const { return intersection * double(n); }
+    double leaf_cost(std::size_t n) const { return intersection * tests(n); }
 };
 
 inline double surface_area(const BBox3f& b) {
@@ -379,7 +382,7 @@ class BuildJob {
 public:
     BuildJob(const Mesh& mesh, const SweepConfig& config, int max_depth, BuildMonitor* monitor = nullptr)
         : mesh_(mesh), config_(config), max_depth_(max_depth), monitor_(monitor),
-          cost_{config.traversal_cost, config.intersection_cost, config.empty_bonus},
+          cost_{config.traversal_cost, config.intersection_cost, config.empty_bonus, config.leaf_block},
           presorted_(config.algorithm == BuildAlgorithm::nlogn),
           spare_threads_(resolve_threads(config.threads) - 1) {}
 
@@ -598,6 +601,8 @@ void check_config(const SweepConfig& c) {
     if (!(c.max_duplication >= L::min_max_duplication))
         throw std::invalid_argument("max_duplication must be >= 1 (inf for no bound)");
     if (c.leaf_size > L::max_leaf_size) throw std::invalid_argument("leaf_size must be at most 2^30");
+    if (c.leaf_block < L::min_leaf_block || c.leaf_block > L::max_leaf_block)
+        throw std::invalid_argument("leaf_block must be in [1, 2^30]");
 }
 
 }  // namespace
