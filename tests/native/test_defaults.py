@@ -41,6 +41,10 @@ def query(name, value):
     return kdcast.KdTree(V, F).intersect(ORIGINS, DIRECTIONS, **{name: value})
 
 
+def occluded(name, value):
+    return kdcast.KdTree(V, F).occluded(ORIGINS, DIRECTIONS, 10.0, **{name: value})
+
+
 def collide(name, value):
     return kdcast.collide(kdcast.KdTree(V, F), V, F, **{name: value})
 
@@ -51,7 +55,7 @@ CALLS = {
     "max_depth": [build], "clip": [build], "leaf_size": [build], "leaf_block": [build],
     "max_duplication": [build],
     "algorithm": [build], "threads": [build, query, render, collide],
-    "intersector": [query, render], "shading": [render], "shadows": [render],
+    "intersector": [query, render], "ray_order": [query, occluded], "shading": [render], "shadows": [render],
     "smooth_normals": [render], "shadow_offset": [render], "width": [render], "height": [render],
     "resolution_scale": [lambda name, value: kdcast.scaled_size(64, 48, value)],
 }

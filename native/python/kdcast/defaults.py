@@ -87,6 +87,10 @@ _DOCS = {
     "threads": "worker threads of the build, the queries, the render and collide",
     "intersector": "the ray-triangle test: 'watertight' (float32, no leaks through shared edges), "
                    "'fast' (Moller-Trumbore, may leak) or 'float64' (watertight in double)",
+    "ray_order": "the order a query traces its rays in: 'auto' (sorted into a coherent order when "
+                 "the given one fills few packets, as scattered bounce rays do), 'given' (packets of "
+                 "consecutive rays as given) or 'sorted' (always sorted); the hits are the same "
+                 "either way",
     "shading": "kdcast.render's lighting: 'simple' ((0.5 + |N.L|) Kd) or 'brdf' (Blinn-Phong "
                "microfacet with Schlick Fresnel)",
     "shadows": "kdcast.render traces a shadow ray toward the light",

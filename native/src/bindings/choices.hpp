@@ -5,6 +5,7 @@
 #include <string>
 
 #include "common.hpp"
+#include "kdcast/ray_batch.hpp"
 #include "kdcast/render.hpp"
 #include "kdcast/sweep_builder.hpp"
 
@@ -24,9 +25,12 @@ inline constexpr std::array<Named<ShadingModel>, 2> shading_models{
     {{"simple", ShadingModel::simple}, {"brdf", ShadingModel::brdf}}};
 inline constexpr std::array<Named<BuildAlgorithm>, 2> build_algorithms{
     {{"nlog2n", BuildAlgorithm::nlog2n}, {"nlogn", BuildAlgorithm::nlogn}}};
+inline constexpr std::array<Named<RayOrder>, 3> ray_orders{
+    {{"auto", RayOrder::automatic}, {"given", RayOrder::given}, {"sorted", RayOrder::sorted}}};
 
 // Queries have no settings struct: they default to the renderer's ray-triangle test.
 inline constexpr TriangleTest default_triangle_test = RenderSettings{}.triangle_test;
+inline constexpr RayOrder default_ray_order = RayOrder::automatic;
 
 template <class E, std::size_t N>
 const char* name_of(const std::array<Named<E>, N>& table, E value) {

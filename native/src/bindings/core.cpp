@@ -12,6 +12,7 @@
 #include "kdcast/kdtree.hpp"
 #include "kdcast/packet_traversal.hpp"
 #include "kdcast/parallel.hpp"
+#include "kdcast/ray_batch.hpp"
 #include "kdcast/simd.hpp"
 #include "kdcast/sweep_builder.hpp"
 
@@ -26,12 +27,9 @@ struct Hits {
     py::array_t<float> u, v;
 };
 
-// Rays per chunk handed to a worker: large enough to amortise the atomic, small enough to balance.
-constexpr std::size_t query_grain = 1024;
-
 template <class Test, class Accel>
 Hits intersect_with(const Accel& accel, const py::handle& origins, const py::handle& directions,
-                    const py::handle& t_min, const py::handle& t_max, int n_threads) {
+                    const py::handle& t_min, const py::handle& t_max, int n_threads, RayOrder order) {
     using Real = typename Test::Real;
     const std::vector<RayT<Real>> rays = rays_from_arrays<Real>(origins, directions, t_min, t_max);
     const py::ssize_t n = py::ssize_t(rays.size());
@@ -42,58 +40,54 @@ Hits intersect_with(const Accel& accel, const py::handle& origins, const py::han
     float* v = out.v.mutable_data();
     {
         py::gil_scoped_release release;
-        parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
-            // Consecutive rays in packets: neighbouring pixels of an image share one.
-            std::vector<HitT<Real>> h(e - b);
-            intersect_rays<Test>(accel, &rays[b], e - b, h.data());
-            for (std::size_t i = b; i < e; ++i) {
-                const HitT<Real>& hit = h[i - b];
-                t[i] = float(hit.t); tri[i] = hit.triangle; u[i] = float(hit.u); v[i] = float(hit.v);
-            }
-        });
+        intersect_batch<Test>(accel, rays.data(), rays.size(), order, n_threads,
+                              [&](std::size_t i, const HitT<Real>& hit) {
+                                  t[i] = float(hit.t); tri[i] = hit.triangle; u[i] = float(hit.u); v[i] = float(hit.v);
+                              });
     }
     return out;
 }
 
 template <class Accel>
-Hits intersect_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
+Hits intersect_query(const Accel& accel, const py::handle& origins, const py::handle& directions,
                      const py::handle& t_min, const py::handle& t_max, const py::handle& threads,
-                     const std::string& intersector) {
+                     const std::string& intersector, const std::string& ray_order) {
     const int n_threads = threads_arg(threads);
+    const RayOrder order = choice_arg(ray_orders, ray_order, "ray_order");
     // Which ray–triangle test a query uses (triangle.hpp): the speed / accuracy knob of a query.
     switch (choice_arg(triangle_tests, intersector, "intersector")) {
-        case TriangleTest::fast: return intersect_with<MollerTrumboreTest>(accel, origins, directions, t_min, t_max, n_threads);
-        case TriangleTest::float64: return intersect_with<Float64Test>(accel, origins, directions, t_min, t_max, n_threads);
-        default: return intersect_with<WatertightTest>(accel, origins, directions, t_min, t_max, n_threads);
+        case TriangleTest::fast: return intersect_with<MollerTrumboreTest>(accel, origins, directions, t_min, t_max, n_threads, order);
+        case TriangleTest::float64: return intersect_with<Float64Test>(accel, origins, directions, t_min, t_max, n_threads, order);
+        default: return intersect_with<WatertightTest>(accel, origins, directions, t_min, t_max, n_threads, order);
     }
 }
 
 template <class Test, class Accel>
 py::array_t<bool> occluded_with(const Accel& accel, const py::handle& origins, const py::handle& directions,
-                                const py::handle& t_max, const py::handle& t_min, int n_threads) {
+                                const py::handle& t_max, const py::handle& t_min, int n_threads, RayOrder order) {
     using Real = typename Test::Real;
     const std::vector<RayT<Real>> rays = rays_from_arrays<Real>(origins, directions, t_min, t_max);
     py::array_t<bool> out(py::ssize_t(rays.size()));
     bool* o = out.mutable_data();
     {
         py::gil_scoped_release release;
-        parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
-            occluded_rays<Test>(accel, &rays[b], e - b, o + b);
-        });
+        occluded_batch<Test>(accel, rays.data(), rays.size(), order, n_threads,
+                             [&](std::size_t i, bool hit) { o[i] = hit; });
     }
     return out;
 }
 
 template <class Accel>
-py::array_t<bool> occluded_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
+py::array_t<bool> occluded_query(const Accel& accel, const py::handle& origins, const py::handle& directions,
                                  const py::handle& t_max, const py::handle& t_min, const py::handle& threads,
-                                 const std::string& intersector) {
+                                 const std::string& intersector, const std::string& ray_order) {
     if (t_max.is_none()) throw py::type_error("occluded() needs t_max (a scalar or one value per ray)");
     const int n_threads = threads_arg(threads);
+    const RayOrder order = choice_arg(ray_orders, ray_order, "ray_order");
     switch (choice_arg(triangle_tests, intersector, "intersector")) {
-        case TriangleTest::fast: return occluded_with<MollerTrumboreTest>(accel, origins, directions, t_max, t_min, n_threads);
-        case TriangleTest::float64: return occluded_with<Float64Test>(accel, origins, directions, t_max, t_min, n_threads);
-        default: return occluded_with<WatertightTest>(accel, origins, directions, t_max, t_min, n_threads);
+        case TriangleTest::fast: return occluded_with<MollerTrumboreTest>(accel, origins, directions, t_max, t_min, n_threads, order);
+        case TriangleTest::float64: return occluded_with<Float64Test>(accel, origins, directions, t_max, t_min, n_threads, order);
+        default: return occluded_with<WatertightTest>(accel, origins, directions, t_max, t_min, n_threads, order);
     }
 }
 
@@ -328,15 +322,20 @@ void bind_core(py::module_& m) {
             const BBox3f& b = t.bounds();
             return py::make_tuple(py::make_tuple(b.lower.x, b.lower.y, b.lower.z), py::make_tuple(b.upper.x, b.upper.y, b.upper.z));
         })
-        .def("intersect", &intersect_batch<KdTree>, py::arg("origins"), py::arg("directions"),
+        .def("intersect", &intersect_query<KdTree>, py::arg("origins"), py::arg("directions"),
              py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none(),
              py::arg("intersector") = name_of(triangle_tests, default_triangle_test),
+             py::arg("ray_order") = name_of(ray_orders, default_ray_order),
              "Closest hit of each ray with t in [t_min, t_max]. intersector: 'watertight' (default),\n"
-             "'fast' (Moller-Trumbore, not watertight) or 'float64' (watertight in double on float64 rays).")
-        .def("occluded", &occluded_batch<KdTree>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
+             "'fast' (Moller-Trumbore, not watertight) or 'float64' (watertight in double on float64 rays).\n"
+             "ray_order: 'auto' (default: rays that can share packets are traced in a coherent order),\n"
+             "'given' (packets of consecutive rays as given) or 'sorted'; the hits are the same either way.")
+        .def("occluded", &occluded_query<KdTree>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
              py::arg("t_min") = 0.0, py::arg("threads") = py::none(),
              py::arg("intersector") = name_of(triangle_tests, default_triangle_test),
-             "Whether anything is hit with t in [t_min, t_max] (any hit, early exit).")
+             py::arg("ray_order") = name_of(ray_orders, default_ray_order),
+             "Whether anything is hit with t in [t_min, t_max] (any hit, early exit). ray_order: as in\n"
+             "intersect().")
         .def("boxes", &boxes,
              "(lower, upper, depth) of every node in depth-first pre-order: a parent, then its whole\n"
              "below subtree, then its above subtree.")
@@ -361,12 +360,16 @@ void bind_core(py::module_& m) {
             d["memory_bytes"] = b.memory_bytes();
             return d;
         })
-        .def("intersect", &intersect_batch<BruteForce>, py::arg("origins"), py::arg("directions"),
+        .def("intersect", &intersect_query<BruteForce>, py::arg("origins"), py::arg("directions"),
              py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none(),
-             py::arg("intersector") = name_of(triangle_tests, default_triangle_test))
-        .def("occluded", &occluded_batch<BruteForce>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
+             py::arg("intersector") = name_of(triangle_tests, default_triangle_test),
+             py::arg("ray_order") = name_of(ray_orders, default_ray_order),
+             "KdTree.intersect's query; ray_order is accepted and changes nothing (no packets here).")
+        .def("occluded", &occluded_query<BruteForce>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
              py::arg("t_min") = 0.0, py::arg("threads") = py::none(),
-             py::arg("intersector") = name_of(triangle_tests, default_triangle_test))
+             py::arg("intersector") = name_of(triangle_tests, default_triangle_test),
+             py::arg("ray_order") = name_of(ray_orders, default_ray_order),
+             "KdTree.occluded's query; ray_order is accepted and changes nothing.")
         .def("__repr__", [](const BruteForce& b) { return "<kdcast.BruteForce " + std::to_string(b.mesh().size()) + " triangles>"; });
 
     m.def("sweep_trace", &sweep_trace, py::arg("vertices"), py::arg("triangles"), py::arg("voxel_lower"),

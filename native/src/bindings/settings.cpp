@@ -56,6 +56,7 @@ py::dict settings() {
     // Queries, kdcast.render and kdcast.collide
     d["threads"] = number(none, integer(1), integer(max_threads));  // None: all cores
     d["intersector"] = choice(triangle_tests, default_triangle_test);
+    d["ray_order"] = choice(ray_orders, default_ray_order);
     // kdcast.render
     d["shading"] = choice(shading_models, render.shading);
     d["shadows"] = flag(render.shadows);

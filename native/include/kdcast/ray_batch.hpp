@@ -1,0 +1,107 @@
+// A batch of rays traced on several threads, in packets, in the order that lets them share
+// packets (ray_order.hpp) rather than the order the caller gave them in. What KdTree.intersect /
+// occluded run. The packets return bit for bit the single-ray hits, so the order changes the
+// speed only: every ray gets the hit it would get alone.
+//
+// Sorted, a batch is traced in chunks of consecutive rays of the coherent order; each worker
+// copies its chunk's rays into a buffer of its own and writes each hit back to the ray's index.
+#pragma once
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <type_traits>
+#include <vector>
+
+#include "kdcast/kdtree.hpp"
+#include "kdcast/packet_traversal.hpp"
+#include "kdcast/parallel.hpp"
+#include "kdcast/ray_order.hpp"
+
+namespace kdcast {
+
+// The order a batch is traced in.
+enum class RayOrder : std::uint8_t {
+    // sorted where packets exist (the kd-tree with the watertight test), the batch can fill
+    // several of them and its given order fills few (given_order_is_coherent); given otherwise
+    automatic = 0,
+    // packets of consecutive rays, as given: for callers that already send coherent rays
+    given = 1,
+    // the coherent order (ray_order.hpp) wherever packets exist
+    sorted = 2,
+};
+
+// Rays per chunk handed to a worker: large enough to amortise the atomic, small enough to balance.
+constexpr std::size_t batch_grain = 1024;
+// The smallest batch `automatic` sorts: below it the rays fill too few packets to gain.
+constexpr std::size_t automatic_sort_minimum = 2 * packet_size;
+
+// Whether a batch of `count` rays through Accel with Test is traced in the coherent order.
+template <class Test, class Accel, class Real>
+bool traced_sorted(RayOrder order, const RayT<Real>* rays, std::size_t count) {
+    constexpr bool has_packets = std::is_same_v<Accel, KdTree> && std::is_same_v<Test, WatertightTest>;
+    if constexpr (!has_packets || !std::is_same_v<Real, float>) {
+        return false;
+    } else {
+        if (order == RayOrder::given || count > std::numeric_limits<std::uint32_t>::max()) return false;
+        if (order == RayOrder::sorted) return true;
+        // Sorting costs a pass over the rays and a copy of each: it pays where the given order
+        // leaves most packets unformed.
+        return count >= automatic_sort_minimum && !given_order_is_coherent(rays, count, packet_size);
+    }
+}
+
+// Calls chunk(chunk_rays, chunk_count, first, indices) for consecutive chunks of the batch in the
+// order it is traced, on `threads` threads: chunk_rays[k] is the batch's ray number indices[k],
+// or first + k where indices is null (the given order: no copy).
+template <class Real, class Chunk>
+void for_each_chunk(const RayT<Real>* rays, std::size_t count, bool sorted, int threads, Chunk&& chunk) {
+    std::vector<std::uint32_t> order;
+    if constexpr (std::is_same_v<Real, float>) {
+        if (sorted) coherent_order(rays, count, order);
+    }
+    // parallel_for hands a single thread the whole range: cut it into chunks here.
+    parallel_for(count, batch_grain, threads, [&](std::size_t begin, std::size_t end) {
+        for (std::size_t b = begin; b < end; b += batch_grain) {
+            const std::size_t e = std::min(end, b + batch_grain);
+            if (order.empty()) {
+                chunk(rays + b, e - b, b, nullptr);
+                continue;
+            }
+            RayT<Real> gathered[batch_grain];
+            for (std::size_t k = b; k < e; ++k) gathered[k - b] = rays[order[k]];
+            chunk(gathered, e - b, b, order.data() + b);
+        }
+    });
+}
+
+// Closest hits of a batch: sink(i, hit) receives ray i's hit, once per ray, from any thread
+// (each i from one thread only).
+template <class Test, class Accel, class Sink>
+void intersect_batch(const Accel& accel, const RayT<typename Test::Real>* rays, std::size_t count, RayOrder order,
+                     int threads, Sink&& sink) {
+    using Real = typename Test::Real;
+    for_each_chunk(rays, count, traced_sorted<Test, Accel>(order, rays, count), threads,
+                   [&](const RayT<Real>* chunk, std::size_t n, std::size_t first,
+                       const std::uint32_t* indices) {
+                       HitT<Real> hits[batch_grain];
+                       intersect_rays<Test>(accel, chunk, n, hits);
+                       for (std::size_t k = 0; k < n; ++k) sink(indices ? indices[k] : first + k, hits[k]);
+                   });
+}
+
+// The any-hit twin: sink(i, occluded).
+template <class Test, class Accel, class Sink>
+void occluded_batch(const Accel& accel, const RayT<typename Test::Real>* rays, std::size_t count, RayOrder order,
+                    int threads, Sink&& sink) {
+    using Real = typename Test::Real;
+    for_each_chunk(rays, count, traced_sorted<Test, Accel>(order, rays, count), threads,
+                   [&](const RayT<Real>* chunk, std::size_t n, std::size_t first,
+                       const std::uint32_t* indices) {
+                       bool occluded[batch_grain];
+                       occluded_rays<Test>(accel, chunk, n, occluded);
+                       for (std::size_t k = 0; k < n; ++k) sink(indices ? indices[k] : first + k, occluded[k]);
+                   });
+}
+
+}  // namespace kdcast

@@ -1,0 +1,180 @@
+// The coherent order of a ray batch (see ray_order.hpp): one 32-bit key per ray, packed above the
+// ray's index into a 64-bit word, then a stable least-significant-digit radix sort of the words
+// on their upper half, 8 bits a pass, skipping the digits every key shares.
+#include "kdcast/ray_order.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cstring>
+#include <memory>
+
+#include "kdcast/vec.hpp"
+
+namespace kdcast {
+
+namespace {
+
+constexpr int origin_bits = 9;      // per axis
+constexpr int direction_bits = 13;  // per minor axis
+constexpr int class_shift = 27;
+
+// Bit i of a 9-bit x moved to bit 3i: a table, so a Morton code costs three loads.
+struct SpreadBy3 {
+    std::uint32_t table[512];
+    constexpr SpreadBy3() : table() {
+        for (std::uint32_t x = 0; x < 512; ++x) {
+            std::uint32_t r = 0;
+            for (int i = 0; i < 9; ++i) r |= ((x >> i) & 1u) << (3 * i);
+            table[x] = r;
+        }
+    }
+};
+constexpr SpreadBy3 spread_by_3{};
+
+// The low 13 bits of x, spread to every second bit.
+std::uint32_t spread_by_2(std::uint32_t x) {
+    x &= 0x1fff;
+    x = (x | x << 8) & 0x00ff00ffu;
+    x = (x | x << 4) & 0x0f0f0f0fu;
+    x = (x | x << 2) & 0x33333333u;
+    x = (x | x << 1) & 0x55555555u;
+    return x;
+}
+
+// A cell coordinate in [0, 2^bits): x truncated and clamped; NaN and everything below 0 go to 0.
+template <int Bits>
+inline std::uint32_t cell(float x) {
+    constexpr float top = float((1u << Bits) - 1);
+    return x > 0.0f ? std::uint32_t(std::min(x, top)) : 0u;
+}
+
+inline std::uint32_t float_bits(float x) {
+    std::uint32_t b;
+    std::memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+inline std::uint32_t class_of(const Vec3f& d) {
+    const std::uint32_t x = float_bits(d.x), y = float_bits(d.y), z = float_bits(d.z);
+    const bool has_zero = ((x << 1) == 0) | ((y << 1) == 0) | ((z << 1) == 0);  // +0 or -0
+    const std::uint32_t octant = (~x >> 31) | (~y >> 31) << 1 | (~z >> 31) << 2;  // bit set: positive
+    // The watertight shear's major axis, as RayShear picks it (triangle.hpp).
+    const std::uint32_t cls = 3u * octant + std::uint32_t(max_axis(abs(d)));
+    return has_zero ? no_packet_class : cls;
+}
+
+// How a batch's keys are made: the origin box it quantizes over, or direction codes when the box
+// is a point.
+struct KeyFrame {
+    Vec3f origin_lower, origin_scale;  // origin cell = (origin - lower) * scale, in [0, 512)
+    bool by_direction = false;
+
+    static KeyFrame of(const Ray* rays, std::size_t count) {
+        KeyFrame f;
+        Vec3f lo = rays[0].origin, hi = rays[0].origin;
+        for (std::size_t i = 1; i < count; ++i) {
+            lo = min(lo, rays[i].origin);
+            hi = max(hi, rays[i].origin);
+        }
+        f.origin_lower = lo;
+        const float cells = float(1u << origin_bits);
+        for (int a = 0; a < 3; ++a) {
+            const float extent = hi[a] - lo[a];
+            // A flat batch (origins in a plane) gives that axis no bits.
+            f.origin_scale[a] = extent > 0.0f ? cells / extent : 0.0f;
+        }
+        f.by_direction = !(hi.x > lo.x || hi.y > lo.y || hi.z > lo.z);
+        return f;
+    }
+
+    std::uint32_t origin_key(const Ray& ray) const {
+        const Vec3f c = (ray.origin - origin_lower) * origin_scale;
+        const std::uint32_t* spread = spread_by_3.table;
+        return class_of(ray.direction) << class_shift | spread[cell<origin_bits>(c.x)] |
+               spread[cell<origin_bits>(c.y)] << 1 | spread[cell<origin_bits>(c.z)] << 2;
+    }
+
+    // The direction as the shear sees it: the two minor components over the major one, in [0, 1].
+    static std::uint32_t direction_key(const Ray& ray) {
+        const Vec3f ad = abs(ray.direction);
+        const int kz = max_axis(ad), kx = kz == 2 ? 0 : kz + 1, ky = kx == 2 ? 0 : kx + 1;
+        const float scale = float(1u << direction_bits) / ad[kz];  // 0 / 0 (a zero direction) gives cell 0
+        return class_of(ray.direction) << class_shift | spread_by_2(cell<direction_bits>(ad[kx] * scale)) |
+               spread_by_2(cell<direction_bits>(ad[ky] * scale)) << 1;
+    }
+};
+
+// Small batches: a comparison sort costs less than the radix sort's histograms.
+constexpr std::size_t radix_sort_minimum = 256;
+
+using DigitCounts = std::array<std::array<std::uint32_t, 256>, 4>;
+
+// words[i] = key(ray i) << 32 | i, and the four 8-bit digit histograms of the keys.
+template <class Key>
+void make_words(const Ray* rays, std::size_t count, const Key& key, std::uint64_t* words, DigitCounts& counts) {
+    for (std::size_t i = 0; i < count; ++i) {
+        const std::uint32_t k = key(rays[i]);
+        words[i] = std::uint64_t(k) << 32 | i;
+        ++counts[0][k & 0xff];
+        ++counts[1][(k >> 8) & 0xff];
+        ++counts[2][(k >> 16) & 0xff];
+        ++counts[3][k >> 24];
+    }
+}
+
+// Sorts the words by their upper 32 bits, stably, one pass per digit that not every key shares;
+// `swap` is scratch of the same size. Returns whichever of the two holds the result.
+std::uint64_t* sort_by_upper_half(std::uint64_t* words, std::uint64_t* swap, std::size_t n, const DigitCounts& counts) {
+    if (n < radix_sort_minimum) {
+        std::stable_sort(words, words + n, [](std::uint64_t a, std::uint64_t b) { return (a >> 32) < (b >> 32); });
+        return words;
+    }
+    std::uint64_t* from = words;
+    std::uint64_t* to = swap;
+    for (int d = 0; d < 4; ++d) {
+        const std::array<std::uint32_t, 256>& c = counts[d];
+        if (*std::max_element(c.begin(), c.end()) == n) continue;  // every key has this digit
+        std::array<std::uint32_t, 256> start;
+        std::uint32_t sum = 0;
+        for (int b = 0; b < 256; ++b) {
+            start[b] = sum;
+            sum += c[b];
+        }
+        const int shift = 32 + 8 * d;
+        for (std::size_t i = 0; i < n; ++i) to[start[(from[i] >> shift) & 0xff]++] = from[i];
+        std::swap(from, to);
+    }
+    return from;
+}
+
+}  // namespace
+
+std::uint32_t packet_class(const Vec3f& direction) { return class_of(direction); }
+
+bool given_order_is_coherent(const Ray* rays, std::size_t count, std::size_t window) {
+    if (window == 0 || count < window) return true;
+    const std::size_t windows = count / window, samples = std::min(windows, coherence_samples);
+    std::size_t coherent = 0;
+    for (std::size_t s = 0; s < samples; ++s) {
+        const Ray* w = rays + (s * windows / samples) * window;
+        const std::uint32_t cls = class_of(w[0].direction);
+        bool same = cls != no_packet_class;
+        for (std::size_t k = 1; same && k < window; ++k) same = class_of(w[k].direction) == cls;
+        coherent += same ? 1 : 0;
+    }
+    return 2 * coherent >= samples;
+}
+
+void coherent_order(const Ray* rays, std::size_t count, std::vector<std::uint32_t>& order) {
+    order.resize(count);
+    if (count == 0) return;
+    const KeyFrame frame = KeyFrame::of(rays, count);
+    std::unique_ptr<std::uint64_t[]> words(new std::uint64_t[2 * count]);  // the sort's two buffers
+    DigitCounts counts{};
+    if (frame.by_direction) make_words(rays, count, &KeyFrame::direction_key, words.get(), counts);
+    else make_words(rays, count, [&](const Ray& r) { return frame.origin_key(r); }, words.get(), counts);
+    const std::uint64_t* sorted = sort_by_upper_half(words.get(), words.get() + count, count, counts);
+    for (std::size_t i = 0; i < count; ++i) order[i] = std::uint32_t(sorted[i]);
+}
+
+}  // namespace kdcast

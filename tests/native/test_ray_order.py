@@ -1,0 +1,136 @@
+"""ray_order: intersect() and occluded() may trace a batch in a coherent order of their own
+(ray_order.hpp: rays sorted by packet class and origin, so that scattered bounce rays share
+packets), but every ray must get bit for bit the hit it gets in the given order, which
+test_packets.py ties to the single-ray traversal and BruteForce. Each case compares 'given',
+'auto' and 'sorted' for exact equality of t, triangle, u and v and of occluded(), with one and
+two threads, for every packet kernel this CPU has.
+"""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import kdcast
+
+import geometry
+from test_packets import bundles
+
+ORDERS = ("given", "auto", "sorted")
+
+
+@pytest.fixture(scope="module", params=kdcast.simd_levels(), autouse=True)
+def simd_level(request):
+    before = kdcast.simd_level()
+    kdcast.set_simd_level(request.param)
+    yield request.param
+    kdcast.set_simd_level(before)
+
+
+def assert_orders_agree(tree, origins, directions, t_max, t_min=0.0):
+    origins = np.ascontiguousarray(origins, np.float32)
+    directions = np.ascontiguousarray(directions, np.float32)
+    want = tree.intersect(origins, directions, t_min=t_min, t_max=t_max, ray_order="given", threads=1)
+    blocked = tree.occluded(origins, directions, t_max, t_min=t_min, ray_order="given", threads=1)
+    for order in ORDERS:
+        for threads in (1, 2):
+            got = tree.intersect(origins, directions, t_min=t_min, t_max=t_max, ray_order=order, threads=threads)
+            for field in ("triangle", "t", "u", "v"):
+                np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=f"{order} {field}")
+            np.testing.assert_array_equal(
+                tree.occluded(origins, directions, t_max, t_min=t_min, ray_order=order, threads=threads), blocked,
+                err_msg=order)
+    return want
+
+
+def bounce_rays(rng, mesh, n):
+    """Rays from points on the mesh in random directions: the batch 'auto' sorts."""
+    return geometry.rays_from_triangles(rng, mesh, n)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 2500),
+       kind=st.sampled_from(["bounce", "bundles", "mixed", "axis"]), scene=st.sampled_from(["goal", "soup"]))
+def test_every_order_gives_the_hits_of_the_given_order(seed, n, kind, scene):
+    rng = np.random.default_rng(seed)
+    mesh = (geometry.goal_scene(1500) if scene == "goal" else
+            geometry.adversarial_soup(rng, {"random": 200, "grid": 100, "planar": 100, "sliver": 50}))
+    lower, upper = geometry.bounds(mesh)
+    if kind == "bounce":
+        o, d = bounce_rays(rng, mesh, n)
+    elif kind == "bundles":
+        o, d = bundles(rng, max(1, n // 16), lower, upper, 0.02)
+    elif kind == "axis":
+        o, d = geometry.axis_parallel_rays(rng, n)
+    else:  # coherent bundles, scattered rays and axis-parallel ones, shuffled together
+        parts = [bundles(rng, max(1, n // 48), lower, upper, 0.05), bounce_rays(rng, mesh, n // 3),
+                 geometry.axis_parallel_rays(rng, n // 3)]
+        o = np.concatenate([p[0] for p in parts]).astype(np.float32)
+        d = np.concatenate([p[1] for p in parts]).astype(np.float32)
+        shuffle = rng.permutation(len(o))
+        o, d = o[shuffle], d[shuffle]
+    t_max = float(np.linalg.norm(np.asarray(upper) - np.asarray(lower))) * rng.uniform(0.05, 2.0)
+    assert_orders_agree(kdcast.KdTree(*mesh), o, d, t_max, t_min=float(rng.choice([0.0, 1e-4])))
+
+
+def test_sorted_bounce_rays_still_match_brute_force():
+    rng = np.random.default_rng(3)
+    mesh = geometry.teapot_in_stadium(4000)
+    o, d = bounce_rays(rng, mesh, 5000)
+    tree, brute = kdcast.KdTree(*mesh), kdcast.BruteForce(*mesh)
+    got = assert_orders_agree(tree, o, d, np.inf, t_min=1e-4)
+    want = brute.intersect(o, d, t_min=1e-4)
+    for field in ("triangle", "t", "u", "v"):
+        np.testing.assert_array_equal(getattr(got, field), getattr(want, field))
+
+
+def test_one_origin_and_directions_with_zero_components_keep_their_hits():
+    # One origin for all (the sort keys on direction then); directions with +0 and -0 components,
+    # which share no packet, among them.
+    rng = np.random.default_rng(5)
+    mesh = geometry.goal_scene(2000)
+    d = geometry.random_directions(rng, 3000).astype(np.float32)
+    d[1::89, 1] = 0.0
+    d[2::83, 0] = -0.0
+    d[3::79] = (1.0, 0.0, -0.0)  # along an axis
+    o = np.tile(np.float32([0.1, -3.0, 1.0]), (len(d), 1))
+    assert_orders_agree(kdcast.KdTree(*mesh), o, d, np.inf)
+    # Origins in one plane: that axis gives the sort no bits.
+    o[:, 2] = 0.5
+    o[:, :2] = rng.uniform(-2, 2, (len(o), 2))
+    assert_orders_agree(kdcast.KdTree(*mesh), o, d, np.inf)
+
+
+@pytest.mark.parametrize("intersector", ["fast", "float64"])
+def test_orders_agree_for_the_other_intersectors(intersector):
+    # No packets there: every order traces the rays one by one.
+    rng = np.random.default_rng(11)
+    mesh = geometry.goal_scene(1000)
+    o, d = bounce_rays(rng, mesh, 800)
+    tree = kdcast.KdTree(*mesh)
+    if intersector == "float64":
+        o, d = o.astype(np.float64), d.astype(np.float64)
+    want = tree.intersect(o, d, intersector=intersector, ray_order="given")
+    for order in ORDERS:
+        got = tree.intersect(o, d, intersector=intersector, ray_order=order)
+        np.testing.assert_array_equal(got.triangle, want.triangle)
+        np.testing.assert_array_equal(got.t, want.t)
+
+
+def test_brute_force_accepts_every_order():
+    rng = np.random.default_rng(2)
+    mesh = geometry.goal_scene(300)
+    o, d = bounce_rays(rng, mesh, 200)
+    brute = kdcast.BruteForce(*mesh)
+    want = brute.intersect(o, d, ray_order="given")
+    for order in ORDERS:
+        np.testing.assert_array_equal(brute.intersect(o, d, ray_order=order).t, want.t)
+        np.testing.assert_array_equal(brute.occluded(o, d, 1.0, ray_order=order), brute.occluded(o, d, 1.0))
+
+
+@pytest.mark.parametrize("bad", ["coherent", "", "GIVEN"])
+def test_an_unknown_order_is_refused(bad):
+    tree = kdcast.KdTree(*geometry.goal_scene(100))
+    o, d = np.zeros((4, 3), np.float32), np.ones((4, 3), np.float32)
+    with pytest.raises(ValueError, match="ray_order"):
+        tree.intersect(o, d, ray_order=bad)
+    with pytest.raises(ValueError, match="ray_order"):
+        tree.occluded(o, d, 1.0, ray_order=bad)
