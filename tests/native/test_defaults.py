@@ -56,7 +56,7 @@ CALLS = {
     "max_duplication": [build],
     "algorithm": [build], "threads": [build, query, render, collide],
     "intersector": [query, render], "ray_order": [query, occluded], "shading": [render], "shadows": [render],
-    "smooth_normals": [render], "shadow_offset": [render], "width": [render], "height": [render],
+    "smooth_normals": [render], "shadow_offset": [render], "cost": [render], "width": [render], "height": [render],
     "resolution_scale": [lambda name, value: kdcast.scaled_size(64, 48, value)],
 }
 

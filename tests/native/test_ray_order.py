@@ -134,3 +134,29 @@ def test_an_unknown_order_is_refused(bad):
         tree.intersect(o, d, ray_order=bad)
     with pytest.raises(ValueError, match="ray_order"):
         tree.occluded(o, d, 1.0, ray_order=bad)
+
+
+def test_counts_do_not_depend_on_the_order():
+    # stats=True: each ray's nodes, leaves and tests are its single-ray counts (ray_counts.hpp),
+    # whatever packet the order puts it in, so every order returns the same arrays.
+    rng = np.random.default_rng(8)
+    mesh = geometry.goal_scene(2000)
+    lower, upper = geometry.bounds(mesh)
+    parts = [bounce_rays(rng, mesh, 2000), bundles(rng, 40, lower, upper, 0.02)]
+    o = np.concatenate([p[0] for p in parts]).astype(np.float32)
+    d = np.concatenate([p[1] for p in parts]).astype(np.float32)
+    tree = kdcast.KdTree(*mesh)
+    for query in (lambda order: tree.intersect(o, d, t_max=3.0, stats=True, ray_order=order),
+                  lambda order: tree.occluded(o, d, 3.0, stats=True, ray_order=order)):
+        _, want = query("given")
+        assert np.asarray(want.tests).sum() > 0
+        for order in ("auto", "sorted"):
+            _, got = query(order)
+            for field in ("nodes", "leaves", "tests"):
+                np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=f"{order} {field}")
+    # And the counts of rays in packets are those of the same rays traced one per call.
+    _, together = tree.intersect(o, d, t_max=3.0, stats=True, ray_order="sorted")
+    for i in range(0, len(o), 37):
+        _, alone = tree.intersect(o[i:i + 1], d[i:i + 1], t_max=3.0, stats=True)
+        assert (together.nodes[i], together.leaves[i], together.tests[i]) == (alone.nodes[0], alone.leaves[0],
+                                                                               alone.tests[0])

@@ -16,6 +16,7 @@
 #include "kdcast/kdtree.hpp"
 #include "kdcast/packet_traversal.hpp"
 #include "kdcast/parallel.hpp"
+#include "kdcast/ray_counts.hpp"
 #include "kdcast/ray_order.hpp"
 
 namespace kdcast {
@@ -30,6 +31,12 @@ enum class RayOrder : std::uint8_t {
     // the coherent order (ray_order.hpp) wherever packets exist
     sorted = 2,
 };
+
+inline void add_counts(RayCounts& into, const RayCounts& work) {
+    into.nodes += work.nodes;
+    into.leaves += work.leaves;
+    into.tests += work.tests;
+}
 
 // Rays per chunk handed to a worker: large enough to amortise the atomic, small enough to balance.
 constexpr std::size_t batch_grain = 1024;
@@ -76,16 +83,23 @@ void for_each_chunk(const RayT<Real>* rays, std::size_t count, bool sorted, int 
 }
 
 // Closest hits of a batch: sink(i, hit) receives ray i's hit, once per ray, from any thread
-// (each i from one thread only).
+// (each i from one thread only). counts (null: none) gets each ray's work added to counts[i]
+// (ray_counts.hpp); a ray's counts do not depend on the order, as its hit does not.
 template <class Test, class Accel, class Sink>
 void intersect_batch(const Accel& accel, const RayT<typename Test::Real>* rays, std::size_t count, RayOrder order,
-                     int threads, Sink&& sink) {
+                     int threads, RayCounts* counts, Sink&& sink) {
     using Real = typename Test::Real;
     for_each_chunk(rays, count, traced_sorted<Test, Accel>(order, rays, count), threads,
                    [&](const RayT<Real>* chunk, std::size_t n, std::size_t first,
                        const std::uint32_t* indices) {
                        HitT<Real> hits[batch_grain];
-                       intersect_rays<Test>(accel, chunk, n, hits);
+                       if (counts) {
+                           RayCounts chunk_counts[batch_grain] = {};
+                           intersect_rays<Test>(accel, chunk, n, hits, chunk_counts);
+                           for (std::size_t k = 0; k < n; ++k) add_counts(counts[indices ? indices[k] : first + k], chunk_counts[k]);
+                       } else {
+                           intersect_rays<Test>(accel, chunk, n, hits);
+                       }
                        for (std::size_t k = 0; k < n; ++k) sink(indices ? indices[k] : first + k, hits[k]);
                    });
 }
@@ -93,13 +107,19 @@ void intersect_batch(const Accel& accel, const RayT<typename Test::Real>* rays, 
 // The any-hit twin: sink(i, occluded).
 template <class Test, class Accel, class Sink>
 void occluded_batch(const Accel& accel, const RayT<typename Test::Real>* rays, std::size_t count, RayOrder order,
-                    int threads, Sink&& sink) {
+                    int threads, RayCounts* counts, Sink&& sink) {
     using Real = typename Test::Real;
     for_each_chunk(rays, count, traced_sorted<Test, Accel>(order, rays, count), threads,
                    [&](const RayT<Real>* chunk, std::size_t n, std::size_t first,
                        const std::uint32_t* indices) {
                        bool occluded[batch_grain];
-                       occluded_rays<Test>(accel, chunk, n, occluded);
+                       if (counts) {
+                           RayCounts chunk_counts[batch_grain] = {};
+                           occluded_rays<Test>(accel, chunk, n, occluded, chunk_counts);
+                           for (std::size_t k = 0; k < n; ++k) add_counts(counts[indices ? indices[k] : first + k], chunk_counts[k]);
+                       } else {
+                           occluded_rays<Test>(accel, chunk, n, occluded);
+                       }
                        for (std::size_t k = 0; k < n; ++k) sink(indices ? indices[k] : first + k, occluded[k]);
                    });
 }

@@ -29,7 +29,7 @@ struct RayShearT {
     Real ox = 0, oy = 0, oz = 0;  // origin[kx], origin[ky], origin[kz]
 
     RayShearT() = default;
-    explicit RayShearT(const RayT<Real>& ray) : origin(ray.origin) {
+    KDCAST_ALWAYS_INLINE explicit RayShearT(const RayT<Real>& ray) : origin(ray.origin) {
         Vec3<Real> ad = abs(ray.direction);
         kz = max_axis(ad);
         kx = kz == 2 ? 0 : kz + 1;
