@@ -81,12 +81,19 @@ _DOCS = {
             "triangle bounds, a faster build of a slower tree)",
     "leaf_size": "nodes with at most this many triangles become leaves without a sweep; 0 lets the "
                  "SAH decide every leaf",
+    "leaf_block": "the SAH charges intersection_cost per block of this many triangles of a leaf, "
+                  "since a leaf test takes several at once; 1 charges it per triangle (Wald & "
+                  "Havran's cost model)",
     "max_duplication": "bound on reference growth: at most this many references per triangle "
                        "(inf: no bound)",
     "algorithm": "'nlog2n' sorts every node's events, 'nlogn' sorts once at the root; the same tree",
     "threads": "worker threads of the build, the queries, the render and collide",
     "intersector": "the ray-triangle test: 'watertight' (float32, no leaks through shared edges), "
                    "'fast' (Moller-Trumbore, may leak) or 'float64' (watertight in double)",
+    "ray_order": "the order a query traces its rays in: 'auto' (sorted into a coherent order when "
+                 "the given one fills few packets, as scattered bounce rays do), 'given' (packets of "
+                 "consecutive rays as given) or 'sorted' (always sorted); the hits are the same "
+                 "either way",
     "shading": "kdcast.render's lighting: 'simple' ((0.5 + |N.L|) Kd) or 'brdf' (Blinn-Phong "
                "microfacet with Schlick Fresnel), or 'cost': each pixel coloured by the work its "
                "ray did in the accelerator",

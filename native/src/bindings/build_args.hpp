@@ -13,12 +13,17 @@ namespace kdcast::bindings {
 inline SweepConfig make_config(double traversal_cost, double intersection_cost, double empty_bonus,
                                const std::optional<int>& max_depth, bool clip, const py::handle& threads,
                                double max_duplication = SweepConfig().max_duplication,
-                               long long leaf_size = SweepConfig().leaf_size) {
+                               long long leaf_size = SweepConfig().leaf_size,
+                               long long leaf_block = SweepConfig().leaf_block) {
     SweepConfig c;
     if (leaf_size < 0 || leaf_size > (long long)SweepLimits::max_leaf_size)
         throw py::value_error("leaf_size must be in [0, 2^30] (0: the SAH decides every leaf), got " +
                               std::to_string(leaf_size));
     c.leaf_size = std::uint32_t(leaf_size);
+    if (leaf_block < (long long)SweepLimits::min_leaf_block || leaf_block > (long long)SweepLimits::max_leaf_block)
+        throw py::value_error("leaf_block must be in [1, 2^30] (1: one test per triangle, Wald & Havran's cost), got " +
+                              std::to_string(leaf_block));
+    c.leaf_block = std::uint32_t(leaf_block);
     c.max_duplication = float(max_duplication);
     c.traversal_cost = float(traversal_cost);
     c.intersection_cost = float(intersection_cost);

@@ -13,6 +13,7 @@
 #include "kdcast/kdtree.hpp"
 #include "kdcast/packet_traversal.hpp"
 #include "kdcast/parallel.hpp"
+#include "kdcast/ray_batch.hpp"
 #include "kdcast/simd.hpp"
 #include "kdcast/sweep_builder.hpp"
 
@@ -26,9 +27,6 @@ struct Hits {
     py::array_t<std::int32_t> triangle;
     py::array_t<float> u, v;
 };
-
-// Rays per chunk handed to a worker: large enough to amortise the atomic, small enough to balance.
-constexpr std::size_t query_grain = 1024;
 
 // Per-ray work of a batch asked for with stats=True (ray_counts.hpp), as numpy arrays.
 struct Counts {
@@ -54,7 +52,7 @@ std::uint64_t total(const py::array_t<std::uint32_t>& a) {
 
 template <class Test, class Accel>
 py::object intersect_with(const Accel& accel, const py::handle& origins, const py::handle& directions,
-                          const py::handle& t_min, const py::handle& t_max, int n_threads, bool stats) {
+                          const py::handle& t_min, const py::handle& t_max, int n_threads, RayOrder order, bool stats) {
     using Real = typename Test::Real;
     const std::vector<RayT<Real>> rays = rays_from_arrays<Real>(origins, directions, t_min, t_max);
     const py::ssize_t n = py::ssize_t(rays.size());
@@ -66,16 +64,10 @@ py::object intersect_with(const Accel& accel, const py::handle& origins, const p
     std::vector<RayCounts> per_ray(stats ? rays.size() : 0);
     {
         py::gil_scoped_release release;
-        parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
-            // Consecutive rays in packets: neighbouring pixels of an image share one.
-            std::vector<HitT<Real>> h(e - b);
-            if (stats) intersect_rays<Test>(accel, &rays[b], e - b, h.data(), &per_ray[b]);
-            else intersect_rays<Test>(accel, &rays[b], e - b, h.data());
-            for (std::size_t i = b; i < e; ++i) {
-                const HitT<Real>& hit = h[i - b];
-                t[i] = float(hit.t); tri[i] = hit.triangle; u[i] = float(hit.u); v[i] = float(hit.v);
-            }
-        });
+        intersect_batch<Test>(accel, rays.data(), rays.size(), order, n_threads, stats ? per_ray.data() : nullptr,
+                              [&](std::size_t i, const HitT<Real>& hit) {
+                                  t[i] = float(hit.t); tri[i] = hit.triangle; u[i] = float(hit.u); v[i] = float(hit.v);
+                              });
     }
     if (!stats) return py::cast(std::move(out));
     Counts counts(n);
@@ -84,22 +76,23 @@ py::object intersect_with(const Accel& accel, const py::handle& origins, const p
 }
 
 template <class Accel>
-py::object intersect_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
+py::object intersect_query(const Accel& accel, const py::handle& origins, const py::handle& directions,
                            const py::handle& t_min, const py::handle& t_max, const py::handle& threads,
-                           const std::string& intersector, const py::handle& stats_obj) {
+                           const std::string& intersector, const py::handle& stats_obj, const std::string& ray_order) {
     const int n_threads = threads_arg(threads);
     const bool stats = flag_arg(stats_obj, "stats");
+    const RayOrder order = choice_arg(ray_orders, ray_order, "ray_order");
     // Which ray–triangle test a query uses (triangle.hpp): the speed / accuracy knob of a query.
     switch (choice_arg(triangle_tests, intersector, "intersector")) {
-        case TriangleTest::fast: return intersect_with<MollerTrumboreTest>(accel, origins, directions, t_min, t_max, n_threads, stats);
-        case TriangleTest::float64: return intersect_with<Float64Test>(accel, origins, directions, t_min, t_max, n_threads, stats);
-        default: return intersect_with<WatertightTest>(accel, origins, directions, t_min, t_max, n_threads, stats);
+        case TriangleTest::fast: return intersect_with<MollerTrumboreTest>(accel, origins, directions, t_min, t_max, n_threads, order, stats);
+        case TriangleTest::float64: return intersect_with<Float64Test>(accel, origins, directions, t_min, t_max, n_threads, order, stats);
+        default: return intersect_with<WatertightTest>(accel, origins, directions, t_min, t_max, n_threads, order, stats);
     }
 }
 
 template <class Test, class Accel>
 py::object occluded_with(const Accel& accel, const py::handle& origins, const py::handle& directions,
-                         const py::handle& t_max, const py::handle& t_min, int n_threads, bool stats) {
+                         const py::handle& t_max, const py::handle& t_min, int n_threads, RayOrder order, bool stats) {
     using Real = typename Test::Real;
     const std::vector<RayT<Real>> rays = rays_from_arrays<Real>(origins, directions, t_min, t_max);
     py::array_t<bool> out(py::ssize_t(rays.size()));
@@ -107,10 +100,8 @@ py::object occluded_with(const Accel& accel, const py::handle& origins, const py
     std::vector<RayCounts> per_ray(stats ? rays.size() : 0);
     {
         py::gil_scoped_release release;
-        parallel_for(rays.size(), query_grain, n_threads, [&](std::size_t b, std::size_t e) {
-            if (stats) occluded_rays<Test>(accel, &rays[b], e - b, o + b, &per_ray[b]);
-            else occluded_rays<Test>(accel, &rays[b], e - b, o + b);
-        });
+        occluded_batch<Test>(accel, rays.data(), rays.size(), order, n_threads, stats ? per_ray.data() : nullptr,
+                             [&](std::size_t i, bool hit) { o[i] = hit; });
     }
     if (!stats) return std::move(out);
     Counts counts(py::ssize_t(rays.size()));
@@ -119,25 +110,27 @@ py::object occluded_with(const Accel& accel, const py::handle& origins, const py
 }
 
 template <class Accel>
-py::object occluded_batch(const Accel& accel, const py::handle& origins, const py::handle& directions,
+py::object occluded_query(const Accel& accel, const py::handle& origins, const py::handle& directions,
                           const py::handle& t_max, const py::handle& t_min, const py::handle& threads,
-                          const std::string& intersector, const py::handle& stats_obj) {
+                          const std::string& intersector, const py::handle& stats_obj, const std::string& ray_order) {
     if (t_max.is_none()) throw py::type_error("occluded() needs t_max (a scalar or one value per ray)");
     const int n_threads = threads_arg(threads);
     const bool stats = flag_arg(stats_obj, "stats");
+    const RayOrder order = choice_arg(ray_orders, ray_order, "ray_order");
     switch (choice_arg(triangle_tests, intersector, "intersector")) {
-        case TriangleTest::fast: return occluded_with<MollerTrumboreTest>(accel, origins, directions, t_max, t_min, n_threads, stats);
-        case TriangleTest::float64: return occluded_with<Float64Test>(accel, origins, directions, t_max, t_min, n_threads, stats);
-        default: return occluded_with<WatertightTest>(accel, origins, directions, t_max, t_min, n_threads, stats);
+        case TriangleTest::fast: return occluded_with<MollerTrumboreTest>(accel, origins, directions, t_max, t_min, n_threads, order, stats);
+        case TriangleTest::float64: return occluded_with<Float64Test>(accel, origins, directions, t_max, t_min, n_threads, order, stats);
+        default: return occluded_with<WatertightTest>(accel, origins, directions, t_max, t_min, n_threads, order, stats);
     }
 }
 
 std::shared_ptr<KdTree> build_tree(const py::handle& vertices, const py::handle& triangles, double traversal_cost,
                                    double intersection_cost, double empty_bonus, std::optional<int> max_depth,
                                    bool clip, const py::handle& threads, const py::handle& progress,
-                                   double max_duplication, long long leaf_size, const std::string& algorithm) {
+                                   double max_duplication, long long leaf_size, long long leaf_block,
+                                   const std::string& algorithm) {
     SweepConfig config = make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, clip, threads,
-                                     max_duplication, leaf_size);
+                                     max_duplication, leaf_size, leaf_block);
     config.algorithm = choice_arg(build_algorithms, algorithm, "algorithm");
     const SweepBuilder builder(config);
     check_progress(progress);
@@ -264,10 +257,11 @@ BBox3f voxel_arg(const py::handle& lower, const py::handle& upper) {
 
 py::dict sweep_trace(const py::handle& vertices, const py::handle& triangles, const py::handle& voxel_lower,
                      const py::handle& voxel_upper, double traversal_cost, double intersection_cost,
-                     double empty_bonus, bool clip) {
+                     double empty_bonus, bool clip, long long leaf_block) {
     const Mesh mesh = mesh_from_arrays(vertices, triangles);
     const BBox3f voxel = voxel_arg(voxel_lower, voxel_upper);
-    const SweepBuilder builder(make_config(traversal_cost, intersection_cost, empty_bonus, std::nullopt, clip, py::int_(1)));
+    const SweepBuilder builder(make_config(traversal_cost, intersection_cost, empty_bonus, std::nullopt, clip, py::int_(1),
+                                           SweepConfig().max_duplication, SweepConfig().leaf_size, leaf_block));
     const SweepTrace tr = builder.trace(mesh, voxel);
     py::list events, groups, candidates;
     for (int axis = 0; axis < 3; ++axis) {
@@ -362,9 +356,11 @@ void bind_core(py::module_& m) {
              py::arg("empty_bonus") = decimal(defaults.empty_bonus), py::arg("max_depth") = py::none(),
              py::arg("clip") = defaults.clip, py::arg("threads") = py::none(), py::arg("progress") = py::none(),
              py::arg("max_duplication") = decimal(defaults.max_duplication), py::arg("leaf_size") = defaults.leaf_size,
-             py::arg("algorithm") = name_of(build_algorithms, defaults.algorithm),
+             py::arg("leaf_block") = defaults.leaf_block, py::arg("algorithm") = name_of(build_algorithms, defaults.algorithm),
              "Builds the tree. max_duplication bounds the references at that many per triangle.\n"
              "leaf_size: nodes with at most this many triangles become leaves without a sweep (0: SAH only).\n"
+             "leaf_block: the SAH charges intersection_cost per block of this many triangles of a leaf\n"
+             "(a leaf test takes several at once); 1 charges it per triangle, Wald & Havran's model.\n"
              "algorithm: 'nlog2n' (sort every node's events) or 'nlogn' (sort once at the root, then\n"
              "splice and merge); both build the identical tree.\n"
              "progress(fraction) -> bool is called from this thread about every 40 ms;\n"
@@ -374,17 +370,22 @@ void bind_core(py::module_& m) {
             const BBox3f& b = t.bounds();
             return py::make_tuple(py::make_tuple(b.lower.x, b.lower.y, b.lower.z), py::make_tuple(b.upper.x, b.upper.y, b.upper.z));
         })
-        .def("intersect", &intersect_batch<KdTree>, py::arg("origins"), py::arg("directions"),
+        .def("intersect", &intersect_query<KdTree>, py::arg("origins"), py::arg("directions"),
              py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none(),
              py::arg("intersector") = name_of(triangle_tests, default_triangle_test), py::arg("stats") = false,
+             py::arg("ray_order") = name_of(ray_orders, default_ray_order),
              "Closest hit of each ray with t in [t_min, t_max]. intersector: 'watertight' (default),\n"
              "'fast' (Moller-Trumbore, not watertight) or 'float64' (watertight in double on float64 rays).\n"
-             "stats=True returns (hits, kdcast.RayCounts): each ray's nodes, leaves and triangle tests.")
-        .def("occluded", &occluded_batch<KdTree>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
+             "stats=True returns (hits, kdcast.RayCounts): each ray's nodes, leaves and triangle tests.\n"
+             "ray_order: 'auto' (default: a batch whose order fills few packets is traced sorted into a\n"
+             "coherent one), 'given' or 'sorted'; the hits and counts are the same either way.")
+        .def("occluded", &occluded_query<KdTree>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
              py::arg("t_min") = 0.0, py::arg("threads") = py::none(),
              py::arg("intersector") = name_of(triangle_tests, default_triangle_test), py::arg("stats") = false,
+             py::arg("ray_order") = name_of(ray_orders, default_ray_order),
              "Whether anything is hit with t in [t_min, t_max] (any hit, early exit).\n"
-             "stats=True returns (occluded, kdcast.RayCounts); tests stop at the answering hit.")
+             "stats=True returns (occluded, kdcast.RayCounts); tests stop at the answering hit.\n"
+             "ray_order: as in intersect().")
         .def("boxes", &boxes,
              "(lower, upper, depth) of every node in depth-first pre-order: a parent, then its whole\n"
              "below subtree, then its above subtree.")
@@ -414,21 +415,23 @@ void bind_core(py::module_& m) {
             d["memory_bytes"] = b.memory_bytes();
             return d;
         })
-        .def("intersect", &intersect_batch<BruteForce>, py::arg("origins"), py::arg("directions"),
+        .def("intersect", &intersect_query<BruteForce>, py::arg("origins"), py::arg("directions"),
              py::arg("t_min") = 0.0, py::arg("t_max") = py::none(), py::arg("threads") = py::none(),
              py::arg("intersector") = name_of(triangle_tests, default_triangle_test), py::arg("stats") = false,
+             py::arg("ray_order") = name_of(ray_orders, default_ray_order),
              "As KdTree.intersect. With stats=True every ray counts 0 nodes, 1 leaf (the list) and one\n"
-             "test per non-degenerate triangle.")
-        .def("occluded", &occluded_batch<BruteForce>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
+             "test per non-degenerate triangle. ray_order is accepted and changes nothing (no packets).")
+        .def("occluded", &occluded_query<BruteForce>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
              py::arg("t_min") = 0.0, py::arg("threads") = py::none(),
              py::arg("intersector") = name_of(triangle_tests, default_triangle_test), py::arg("stats") = false,
+             py::arg("ray_order") = name_of(ray_orders, default_ray_order),
              "As KdTree.occluded; with stats=True the tests stop at the first hit in triangle order.")
         .def("__repr__", [](const BruteForce& b) { return "<kdcast.BruteForce " + std::to_string(b.mesh().size()) + " triangles>"; });
 
     m.def("sweep_trace", &sweep_trace, py::arg("vertices"), py::arg("triangles"), py::arg("voxel_lower"),
           py::arg("voxel_upper"), py::kw_only(), py::arg("traversal_cost") = decimal(defaults.traversal_cost),
           py::arg("intersection_cost") = decimal(defaults.intersection_cost), py::arg("empty_bonus") = decimal(defaults.empty_bonus),
-          py::arg("clip") = defaults.clip,
+          py::arg("clip") = defaults.clip, py::arg("leaf_block") = defaults.leaf_block,
           "Runs gather / sort / group / sweep / terminate / split-plane at one node and returns what each saw.");
 
     m.def("_sweep_step_locations", [] {

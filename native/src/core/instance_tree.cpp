@@ -105,6 +105,9 @@ ObjectRay::ObjectRay(const Affine3& to_object, const Ray& world, float base_t, f
 InstanceTree::InstanceTree(std::vector<MeshTree> meshes, std::vector<std::uint32_t> instance_mesh,
                            std::vector<Affine3> to_world, const SweepConfig& config, BuildMonitor* monitor)
     : config_(config) {
+    // A top-level leaf tests its instances one at a time (each is a mesh traversal), never in the
+    // SIMD blocks leaf_block prices for triangles.
+    config_.leaf_block = 1;
     if (to_world.size() != instance_mesh.size())
         throw std::invalid_argument("instance_mesh and instance_matrix must have one row per instance, got " +
                                     std::to_string(instance_mesh.size()) + " and " + std::to_string(to_world.size()));
