@@ -30,6 +30,14 @@ def shrunk_wire_boxes(lower, upper, depth, shrink=SHRINK_PER_LEVEL):
     scale = shrink ** np.asarray(depth, np.float64).reshape(-1, 1)
     centre = 0.5 * (lower + upper)
     half = 0.5 * (upper - lower) * scale
-    corners = centre[:, None, :] + (2.0 * _CORNER_BITS - 1.0)[None, :, :] * half[:, None, :]
+    low = (centre - half).astype(np.float32)
+    high = (centre + half).astype(np.float32)
+    # Corner i takes each coordinate from the high side where its bit is set: written straight
+    # into the float32 result (a million boxes stay a few hundred MB, not twice that in float64).
+    corners = np.empty((lower.shape[0], 8, 3), np.float32)
+    for axis in range(3):
+        bit = _CORNER_BITS[:, axis] > 0
+        corners[:, bit, axis] = high[:, axis, None]
+        corners[:, ~bit, axis] = low[:, axis, None]
     edges = _BOX_EDGES[None, :, :] + 8 * np.arange(lower.shape[0], dtype=np.int32)[:, None, None]
-    return corners.reshape(-1, 3).astype(np.float32), edges.reshape(-1, 2)
+    return corners.reshape(-1, 3), edges.reshape(-1, 2)

@@ -12,9 +12,11 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     collide.register()  # follows live mode across file loads
+    boxes.register()  # draws the boxes in their depth colours
 
 
 def unregister():
+    boxes.unregister()
     collide.unregister()  # the live-collision handler goes with its operator
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

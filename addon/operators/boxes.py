@@ -1,6 +1,7 @@
 """Show / clear the kd-tree's node boxes as wireframes in the "kdcast Boxes" collection.
 
-One mesh object per tree depth (so the Outliner can hide levels), built with foreach_set.
+One mesh object per tree depth (so the Outliner can hide levels), built with foreach_set and
+drawn in its depth colour by box_drawing.
 """
 
 import colorsys
@@ -8,11 +9,11 @@ import colorsys
 import bpy
 import numpy as np
 
-from .. import owned
+from .. import box_drawing, owned
+from ..box_drawing import BOXES_COLLECTION
 from ..tree_boxes import select_boxes, shrunk_wire_boxes
 from .common import OperatorError, redraw_areas, reported, scene_state, settings_of
 
-BOXES_COLLECTION = "kdcast Boxes"
 # Beyond this many boxes the viewport crawls; ask for a narrower depth range instead.
 MAX_BOXES = 2_000_000
 
@@ -61,6 +62,7 @@ class KDCAST_OT_show_boxes(bpy.types.Operator):
             vertices, edges = shrunk_wire_boxes(lower[nodes], upper[nodes], depth[nodes])
             obj = owned.mesh_object(coll, boxes_object_name(int(level)), vertices, edges=edges,
                                     color=depth_color(int(level), deepest))
+            box_drawing.mark_loose_edges(obj.data)
             obj.hide_select = True  # clicks go to the scene, not the wireframes
             obj["kdcast_depth"] = int(level)
         redraw_areas(context, "VIEW_3D")
@@ -82,3 +84,11 @@ class KDCAST_OT_clear_boxes(bpy.types.Operator):
 
 
 CLASSES = (KDCAST_OT_show_boxes, KDCAST_OT_clear_boxes)
+
+
+def register():
+    box_drawing.register()
+
+
+def unregister():
+    box_drawing.unregister()

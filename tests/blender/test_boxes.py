@@ -106,3 +106,13 @@ def test_boxes_without_meshes_is_a_clear_error(addon):
     scenes.camera()
     with pytest.raises(RuntimeError, match="no visible mesh triangles"):
         bpy.ops.kdcast.show_boxes()
+
+
+def test_box_edges_are_loose_so_blender_draws_them(addon, built):
+    """Blender 3.4 draws a face-less edge only with the loose flag (4.x derives it itself)."""
+    assert bpy.ops.kdcast.show_boxes() == {"FINISHED"}
+    for obj in box_objects():
+        loose = np.zeros(len(obj.data.edges), bool)
+        obj.data.edges.foreach_get("is_loose", loose)
+        assert loose.all(), obj.name
+
