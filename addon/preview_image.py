@@ -1,4 +1,11 @@
-"""The preview's image datablock "kdcast Preview": written with foreach_set, shown in Image Editors."""
+"""The preview's image datablock "kdcast Preview": written with foreach_set, shown in Image Editors.
+
+The image holds 8 bits per channel in the sRGB colour space: the renderer's values clamped to
+[0, 1] and rounded to the nearest of 256 levels, as the course framework put them on screen and
+as kdcast_run.py writes preview.png. Blender shows such an image as it is stored, so the 0.25
+background is grey 64 in the Image Editor. (A float image is scene-linear to Blender whatever its
+colour-space setting: 3.4 shows its 0.25 through the sRGB curve, as grey 137.)
+"""
 
 import bpy
 import numpy as np
@@ -6,29 +13,39 @@ import numpy as np
 from .export import OWNED_KEY
 
 PREVIEW_IMAGE_NAME = "kdcast Preview"
+COLOUR_SPACE = "sRGB"
+LEVELS = 255
+
+
+def displayed_values(rgb):
+    """What the image stores for float values: clamped to [0, 1], rounded to k / 255."""
+    rgb = np.nan_to_num(np.asarray(rgb, np.float32), nan=0.0, posinf=1.0, neginf=0.0)
+    return np.rint(np.clip(rgb, 0.0, 1.0) * LEVELS) / LEVELS
 
 
 def _preview_image(width, height):
     image = bpy.data.images.get(PREVIEW_IMAGE_NAME)
-    if image is not None and not image.is_float:
-        # An 8-bit image with our name would clip the render's values: replace it.
+    if image is not None and image.is_float:
+        # A float image with our name (from an older kdcast) would show washed out: replace it.
         bpy.data.images.remove(image)
         image = None
     if image is None:
         image = bpy.data.images.new(PREVIEW_IMAGE_NAME, width, height, alpha=True,
-                                    float_buffer=True)
+                                    float_buffer=False)
         image[OWNED_KEY] = True
     elif image.source == "GENERATED":
         if (image.generated_width, image.generated_height) != (width, height):
             image.generated_width, image.generated_height = width, height
     elif tuple(image.size) != (width, height):
         image.scale(width, height)
+    if image.colorspace_settings.name != COLOUR_SPACE:
+        image.colorspace_settings.name = COLOUR_SPACE
     return image
 
 
 def write_preview(rgb):
     """Store a (height, width, 3) float image (row 0 at the bottom) in "kdcast Preview"."""
-    rgb = np.asarray(rgb, np.float32)
+    rgb = displayed_values(rgb)
     height, width = rgb.shape[:2]
     image = _preview_image(width, height)
     rgba = np.ones((height, width, 4), np.float32)

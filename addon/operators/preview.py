@@ -1,4 +1,4 @@
-"""Ray-cast preview: kdcast.render into the float image "kdcast Preview".
+"""Ray-cast preview: kdcast.render into the image "kdcast Preview".
 
 Headless (EXEC_DEFAULT, ``blender -b``) it renders synchronously. Invoked from the UI it renders
 on a worker thread (kdcast releases the GIL) while a modal handler shows the progress and lets

@@ -63,10 +63,13 @@ def test_orthographic_camera_preview_sees_its_target(addon):
     pixels = np.empty(16 * 16 * 4, np.float32)
     image.pixels.foreach_get(pixels)
     rgb = pixels.reshape(-1, 4)[:, :3]
-    # A 1-unit-wide orthographic view of the 1.5-unit red box: every pixel is red-shaded.
-    ratio = rgb / np.array([0.8, 0.1, 0.1])
-    np.testing.assert_allclose(ratio, ratio[:, :1] * np.ones((1, 3)), rtol=1e-4)
-    assert ratio.min() >= 0.5 - 1e-6 and ratio.max() <= 1.5 + 1e-6
+    # A 1-unit-wide orthographic view of the 1.5-unit red box: every pixel is red-shaded,
+    # (0.5 + |N.L|) Kd with one factor for the three channels (to the image's 8 bits).
+    kd = np.array([0.8, 0.1, 0.1])
+    factor = rgb[:, :1] / kd[0]
+    level = 1.0 / 255.0
+    np.testing.assert_allclose(rgb, factor * kd, atol=level)
+    assert factor.min() >= 0.5 - level and factor.max() <= 1.5 + level
 
 
 def test_centred_region(addon):

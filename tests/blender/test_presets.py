@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import scenes
-from test_preview import HEIGHT, WIDTH, camera_matrices, preview_pixels
+from test_preview import HEIGHT, WIDTH, camera_matrices, displayed, preview_pixels
 from test_ui import draw_all
 
 
@@ -88,7 +88,7 @@ def test_draft_preview_is_half_resolution_upscaled(addon, kdcast):
     assert (w, h) == (WIDTH // 2, HEIGHT // 2)
     expected = kdcast.upscale(direct_render(addon, kdcast, objects, w, h, shading="simple", shadows=True,
                                             **draft["render"]), WIDTH, HEIGHT)
-    np.testing.assert_allclose(preview_pixels()[..., :3], expected, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(preview_pixels()[..., :3], displayed(expected), rtol=0, atol=1e-6)
     assert addon.session.state().pixels == w * h  # the rays cast, before upscaling
 
 
@@ -102,7 +102,7 @@ def test_intersector_and_shadow_offset_reach_the_renderer(addon, kdcast):
     assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
     expected = direct_render(addon, kdcast, objects, WIDTH, HEIGHT, shading="simple", shadows=True,
                              intersector="float64", shadow_offset="fixed")
-    np.testing.assert_allclose(preview_pixels()[..., :3], expected, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(preview_pixels()[..., :3], displayed(expected), rtol=0, atol=1e-6)
 
 
 def test_panel_shows_the_preset_and_its_settings(addon):

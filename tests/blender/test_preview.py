@@ -1,4 +1,5 @@
-"""Ray-cast preview: the image holds exactly what kdcast.render returns for the exported arrays."""
+"""Ray-cast preview: the image holds what kdcast.render returns for the exported arrays, as 8-bit
+sRGB values (clamped, nearest of 256 levels), the way the course framework showed it."""
 
 import bpy
 import numpy as np
@@ -8,6 +9,12 @@ import scenes
 from conftest import require_feature
 
 WIDTH, HEIGHT = 64, 48
+LEVEL = 1.0 / 255.0  # one step of the 8-bit image
+
+
+def displayed(rgb):
+    """The render's values as the 8-bit preview image holds them."""
+    return np.rint(np.clip(np.asarray(rgb, np.float32), 0.0, 1.0) * 255.0) / 255.0
 
 
 @pytest.fixture
@@ -29,7 +36,7 @@ def camera_matrices(camera, width, height):
 
 def preview_pixels():
     image = bpy.data.images["kdcast Preview"]
-    assert image.is_float
+    assert not image.is_float and image.colorspace_settings.name == "sRGB"
     assert tuple(image.size) == (WIDTH, HEIGHT)
     pixels = np.empty(WIDTH * HEIGHT * 4, np.float32)
     image.pixels.foreach_get(pixels)
@@ -62,7 +69,7 @@ def test_preview_equals_kdcast_render(addon, kdcast, render_scene, shading, smoo
     assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
     pixels = preview_pixels()
     expected = direct_render(addon, kdcast, render_scene, **kwargs)
-    np.testing.assert_allclose(pixels[..., :3], expected, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(pixels[..., :3], displayed(expected), rtol=0, atol=1e-6)
     np.testing.assert_array_equal(pixels[..., 3], 1.0)
     assert np.mean(np.any(np.abs(expected - 0.25) > 1e-3, axis=2)) > 0.3  # the scene is in view
     state = addon.session.state()
@@ -78,10 +85,11 @@ def test_camera_looks_at_its_target(addon, kdcast, render_scene):
     scenes.update()
     assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
     centre = preview_pixels()[HEIGHT // 2, WIDTH // 2, :3]
-    ratio = centre / np.array([0.8, 0.1, 0.1])
-    # (0.5 + |N.L|) Kd: one factor for all three channels, between 0.5 and 1.5.
-    assert 0.5 <= ratio[0] <= 1.5
-    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-4)
+    kd = np.array([0.8, 0.1, 0.1])
+    factor = centre[0] / kd[0]
+    # (0.5 + |N.L|) Kd: one factor for all three channels, between 0.5 and 1.5 (to 8 bits).
+    assert 0.5 - LEVEL <= factor <= 1.5 + LEVEL
+    np.testing.assert_allclose(centre, displayed(factor * kd), atol=LEVEL)
     assert box.name in [o.name for o in addon.session.state().arrays.objects]
 
 
@@ -103,7 +111,7 @@ def test_region_renders_only_the_centred_square(addon, render_scene):
     x0, y0 = (WIDTH - 20) // 2, (HEIGHT - 20) // 2
     outside = np.ones((HEIGHT, WIDTH), bool)
     outside[y0:y0 + 20, x0:x0 + 20] = False
-    np.testing.assert_allclose(pixels[outside], 0.25, atol=1e-6)
+    np.testing.assert_allclose(pixels[outside], 64 * LEVEL, atol=1e-6)  # the 0.25 background
     assert np.any(np.abs(pixels[~outside] - 0.25) > 1e-3)
     assert addon.session.state().pixels == 400
 
@@ -181,3 +189,27 @@ def test_preview_is_shown_in_an_open_image_editor(addon, render_scene):
         assert area.spaces.active.image == bpy.data.images["kdcast Preview"]
     finally:
         area.type = old_type
+
+
+def test_preview_shows_grey_64_through_blenders_display_transform(addon, render_scene, tmp_path):
+    """Saved "as render" with the Standard view, an image goes through the same display
+    transform the Image Editor applies: the renderer's 0.25 background must come out as 64,
+    as in the course framework, not as 137 (0.25 through the sRGB curve, a float image's fate)."""
+    bpy.context.scene.kdcast.region_size = 8  # the rest of the frame stays background
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    scene = bpy.context.scene
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure, scene.view_settings.gamma = 0.0, 1.0
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_depth = "8"
+    path = str(tmp_path / "displayed.png")
+    bpy.data.images["kdcast Preview"].save_render(path, scene=scene)
+    shown = bpy.data.images.load(path)
+    try:
+        corner = np.empty(shown.size[0] * shown.size[1] * 4, np.float32)
+        shown.pixels.foreach_get(corner)
+        corner = corner.reshape(HEIGHT, WIDTH, 4)[:4, :4, :3]
+        np.testing.assert_array_equal(np.rint(corner * 255.0), 64.0)
+    finally:
+        bpy.data.images.remove(shown)
