@@ -129,3 +129,18 @@ def test_live_mode_follows_a_loaded_file(addon, stage, tmp_path):
     finally:
         bpy.context.scene.kdcast.collision_live = False
     assert not collide.is_live()
+
+
+def test_highlight_shows_its_colour_in_solid_shading(addon, stage):
+    """Solid shading's default colour type is Material: the overlay's material carries the red;
+    its object colour carries it for the Object colour type; no black wire over it."""
+    from kdcast_blender.operators.collide import COLLISION_COLOR
+    materials_before = set(bpy.data.materials)
+    assert bpy.ops.kdcast.detect_collisions() == {"FINISHED"}
+    overlay = bpy.data.objects["kdcast Collisions"]
+    material = overlay.data.materials[0]
+    assert tuple(material.diffuse_color) == pytest.approx(COLLISION_COLOR)
+    assert tuple(overlay.color) == pytest.approx(COLLISION_COLOR)
+    assert not overlay.show_wire and overlay.show_in_front
+    assert bpy.ops.kdcast.clear_collisions() == {"FINISHED"}
+    assert set(bpy.data.materials) == materials_before  # its material goes with it
