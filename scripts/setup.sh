@@ -3,8 +3,9 @@
 # and does only what is missing, except the native build, which is incremental.
 #
 #   bash scripts/setup.sh           Blender, .venv, the kdcast module, the add-on's bundled copy
-#   bash scripts/setup.sh --tests   also what scripts/test.sh needs: pytest in Blender's Python and
-#                                   .venv-bpy45 / .venv-bpy50 with the PyPI bpy 4.5 and 5.0.1 wheels
+#   bash scripts/setup.sh --tests   also what scripts/test.sh needs: pytest in Blender's Python,
+#                                   .venv-bpy45 / .venv-bpy50 with the PyPI bpy 4.5 and 5.0.1 wheels,
+#                                   and for the window tests xvfb, xdotool, imagemagick, Mesa
 #
 # Environment: BLENDER=/path/to/blender picks a Blender; PYTHON=python3.11 picks the Python for the
 # venvs (the bpy wheels and Debian's Blender 3.4.1 both need 3.11). pip's own variables work too,
@@ -60,6 +61,14 @@ command -v "$python" >/dev/null || missing+=(python3)
   2>/dev/null || missing+=(python3-dev)
 command -v c++ >/dev/null || missing+=(g++)
 command -v cmake >/dev/null || missing+=(cmake)
+# The ui-3.4 suite (tests/ui): a virtual display, synthetic clicks and keys, screenshots, and
+# Mesa's software OpenGL for Blender's window.
+if [ "$for_tests" = 1 ]; then
+  command -v Xvfb >/dev/null || missing+=(xvfb)
+  command -v xdotool >/dev/null || missing+=(xdotool)
+  command -v import >/dev/null || missing+=(imagemagick)
+  compgen -G "/usr/lib/*/dri/swrast_dri.so" >/dev/null || missing+=(libgl1-mesa-dri)
+fi
 
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then

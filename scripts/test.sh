@@ -7,6 +7,7 @@
 #   headless      .venv pytest tests/headless                  (kdcast_run/kdcast_scaling in blender -b)
 #   blender-3.4   tests/blender inside Debian's Blender        (blender -b -P run_in_blender.py)
 #   goal-3.4      the GOAL scene tests inside the same Blender
+#   ui-3.4        .venv pytest tests/ui: the add-on in Blender 3.4's real window (Xvfb, xdotool)
 #   bpy-4.5/5.0   pytest tests/blender with the PyPI bpy wheels; goal-bpy-*: the GOAL scene tests
 set -uo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -42,6 +43,7 @@ suite sanitize 1800 bash scripts/sanitize.sh
 suite headless 1200 .venv/bin/python -m pytest -q tests/headless
 suite blender-3.4 1200 "$blender" -b --factory-startup --python-exit-code 1 -P tests/blender/run_in_blender.py
 suite goal-3.4 600 "$blender" -b --factory-startup --python-exit-code 1 -P tests/headless/run_in_blender.py
+suite ui-3.4 1200 .venv/bin/python -m pytest -q -rxX tests/ui
 for version in 45 50; do
   python=.venv-bpy$version/bin/python
   label="bpy-${version:0:1}.${version:1}"

@@ -1,0 +1,76 @@
+"""Build Tree on a scene big enough to take seconds (issue 13 item 3): the window keeps drawing
+and answering while it builds, shows progress, and Esc cancels the build.
+
+~600k triangles built on one thread: several seconds even on a fast machine, so a frozen window
+cannot pass unnoticed, and little enough memory for CI.
+"""
+
+import time
+
+import pytest
+
+from issue13 import known
+from waiting import wait_for
+
+GOAL = 500_000
+
+
+@pytest.fixture(scope="module")
+def big_scene(window, sidebar):
+    window.call("reset_scene", "goal", goal=GOAL, timeout=300)
+    window.call("settings", threads=1)
+    window.call("set_view", rotation=(60.0, 0.0, 30.0), location=(0.0, 0.0, 0.5), distance=20.0)
+    window.wait_until_still(timeout=60)
+    return window
+
+
+def fresh_build(window, sidebar):
+    """Forget the last tree (as after a change in the scene) and press Build Tree."""
+    window.call("forget_tree")
+    window.wait_until_still(timeout=60)
+    sidebar.press("kdcast.build_tree")
+    return time.monotonic()
+
+
+def wait_until_answering(window, timeout=300):
+    deadline = time.monotonic() + timeout
+    while not window.responds_within(5.0):
+        if time.monotonic() > deadline:
+            raise RuntimeError("Blender has not answered for {} s".format(timeout))
+
+
+@known(3, "Build Tree blocks Blender: no redraw, no progress, keys wait until the end")
+def test_window_answers_and_shows_progress_while_building(big_scene, sidebar, shot):
+    window = big_scene
+    fresh_build(window, sidebar)
+    try:
+        time.sleep(0.5)
+        answered = window.responds_within(1.5)
+        state = window.call("session", timeout=300) if answered else None
+        assert answered and not state["has_tree"], \
+            "Blender did not answer while the tree was building"
+        first = shot("building-1", still=False)
+        time.sleep(1.5)
+        second = shot("building-2", still=False)
+        still_building = not window.call("session")["has_tree"]
+        assert still_building and (first != second).any(), \
+            "the screen showed no progress during the build"
+    finally:
+        wait_until_answering(window)
+        wait_for(lambda: window.call("session")["has_tree"], timeout=300,
+                 what="the build to end")
+
+
+@known(3, "Esc during Build Tree is only seen once the build has finished")
+def test_esc_cancels_a_build(big_scene, sidebar, shot):
+    window = big_scene
+    mark = window.log_mark()
+    pressed = fresh_build(window, sidebar)
+    time.sleep(1.0)
+    window.pointer_away()
+    window.key("Escape")
+    wait_until_answering(window)
+    shot("after-esc")
+    assert not window.call("session")["has_tree"], "the build ran to its end despite Esc"
+    assert time.monotonic() - pressed < 30
+    assert any("cancel" in message.lower() for message in window.reports(mark))
