@@ -4,7 +4,7 @@ The boxes are mesh objects made of face-less edges, one object per tree depth (t
 hides levels, the file keeps them). Blender 3.4 draws such an edge only when it carries the
 "loose" flag, and in Solid shading it draws every loose edge in the theme's wire colour (black),
 whatever the object's colour. So the meshes get their loose flags when they are made
-(``mark_loose_edges``), and a draw handler paints the edges of every visible box object again in
+(``owned.mesh_object``), and a draw handler paints the edges of every visible box object again in
 the object's own colour (its depth colour, ``Object.color``) in every shading mode, with the
 viewport's depth test (none in X-ray, where Blender's wires show through too), above Blender's
 lines. The GPU batches are built from the meshes on first draw and kept while the meshes live.
@@ -14,18 +14,12 @@ import bpy
 import numpy as np
 
 from . import bulk
-from .export import OWNED_KEY
-
-BOXES_COLLECTION = "kdcast Boxes"
+from .boxes import BOXES_COLLECTION
+from .owned import OWNED_KEY
 
 _handler = None
 _batches = {}   # (mesh pointer, name, vertex count, edge count) -> GPUBatch
 _shader = None
-
-
-def mark_loose_edges(mesh):
-    """Flag the edges no face uses as loose, so Blender 3.4 draws them (4.x derives the flag)."""
-    mesh.update(calc_edges_loose=True)
 
 
 def _mesh_key(mesh):

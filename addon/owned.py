@@ -5,7 +5,15 @@ import bpy
 import numpy as np
 
 from . import bulk
-from .export import OWNED_KEY
+
+# Custom property on every datablock kdcast creates (objects, meshes, collections, the preview
+# image): the export skips such objects, and only tagged data is ever removed.
+OWNED_KEY = "kdcast_owned"
+
+
+def is_owned(datablock):
+    """True for data kdcast created (boxes, highlights, the preview image)."""
+    return bool(datablock.get(OWNED_KEY)) if datablock is not None else False
 
 
 def collection(scene, name):
@@ -40,7 +48,9 @@ def mesh_object(coll, name, vertices, edges=None, triangles=None, color=(1.0, 1.
             mesh.polygons.foreach_set("loop_total", np.full(count, 3, np.int32))
         except (AttributeError, TypeError):
             pass
-    mesh.update(calc_edges=triangles is not None)
+    # Blender 3.4 draws a face-less edge only when it carries the "loose" flag (4.x derives it).
+    mesh.update(calc_edges=triangles is not None,
+                calc_edges_loose=edges is not None and triangles is None)
     mesh[OWNED_KEY] = True
     obj = bpy.data.objects.new(name, mesh)
     obj[OWNED_KEY] = True
@@ -53,11 +63,11 @@ def mesh_object(coll, name, vertices, edges=None, triangles=None, color=(1.0, 1.
 def remove_collection(name):
     """Remove the kdcast collection ``name`` with its objects and their meshes; count objects."""
     coll = bpy.data.collections.get(name)
-    if coll is None or not coll.get(OWNED_KEY):
+    if coll is None or not is_owned(coll):
         return 0
     removed = 0
     for obj in list(coll.objects):
-        if not obj.get(OWNED_KEY):
+        if not is_owned(obj):
             continue  # something the user put there: leave it alone
         mesh = obj.data
         bpy.data.objects.remove(obj)

@@ -10,7 +10,7 @@ colour-space setting: 3.4 shows its 0.25 through the sRGB curve, as grey 137.)
 import bpy
 import numpy as np
 
-from .export import OWNED_KEY
+from .owned import OWNED_KEY
 
 PREVIEW_IMAGE_NAME = "kdcast Preview"
 COLOUR_SPACE = "sRGB"
