@@ -15,11 +15,12 @@ bl_info = {
     "category": "3D View",
 }
 
-from . import box_drawing, collisions, operators, props, session, ui  # noqa: E402  (bl_info first for 3.4)
+from . import box_drawing, collisions, operators, props, scene_changes, session, ui  # noqa: E402  (bl_info first for 3.4)
 
 # Registration order: settings first (operators and panels read them), then the operators, the
-# live-collision handlers, the boxes' draw handler, the panels and the session's file-load handler.
-_MODULES = (props, operators, collisions, box_drawing, ui, session)
+# live-collision handlers, the boxes' draw handler, the panels, the session's file-load handler and
+# the handler that marks results out of date when the scene changes.
+_MODULES = (props, operators, collisions, box_drawing, ui, session, scene_changes)
 
 
 def register():

@@ -200,6 +200,12 @@ def updated_objects(depsgraph):
     return names
 
 
+def rendered_objects(view_layer):
+    """Names of the user objects a render of ``view_layer`` shows: what the export starts from
+    (objects added, deleted, hidden or shown change it; selection does not)."""
+    return frozenset(obj.name for obj in view_layer.objects if _renders(obj, view_layer))
+
+
 def _renders(obj, view_layer):
     """A plain (non-instanced) object that a render of this view layer would show."""
     return not obj.hide_render and not is_owned(obj) and _visible(obj, view_layer)

@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 from bpy_extras import view3d_utils
 
-from . import highlight, scene_tree
+from . import highlight, scene_tree, session
 from .errors import UserError
 
 PICK_OVERLAY = "kdcast Picked Triangle"
@@ -90,12 +90,20 @@ def pick(context, origin, direction):
                 and len(target.data.polygons) == exported.polygon_count):
             select_polygon(target, polygon)
             face_selected = True
+            # The selection flags count as a geometry update: not a change of the scene.
+            state.own_updates.add(target.name)
     highlight.show(context.scene, PICK_OVERLAY, state.arrays, [triangle], PICK_COLOR)
     state.last_pick = dict(object=exported.name, instancer=exported.instancer, polygon=polygon,
                            triangle=triangle, distance=distance,
                            point=(origin + direction / length * distance).tolist(),
                            face_selected=face_selected)
     return state.last_pick
+
+
+def clear():
+    """Remove the picked triangle's highlight and forget the pick (the selection stays)."""
+    highlight.clear(PICK_OVERLAY)
+    session.state().last_pick = None
 
 
 def ray_under_mouse(region, region_3d, x, y):
@@ -106,12 +114,22 @@ def ray_under_mouse(region, region_3d, x, y):
 
 
 def viewport_under(screen, x, y):
-    """(region, RegionView3D) of the 3D Viewport's main region at window coordinates x, y."""
+    """(region, RegionView3D) of the 3D Viewport's main region at window coordinates x, y, where
+    the viewport itself shows; (None, None) over anything else. The sidebar, the toolbar and the
+    headers overlap the main region (Region Overlap): a click on them is not a click into the
+    scene."""
     for area in screen.areas:
-        if area.type != "VIEW_3D":
+        if area.type != "VIEW_3D" or not _inside(area, x, y):
             continue
-        for region in area.regions:
-            if (region.type == "WINDOW" and region.x <= x < region.x + region.width
-                    and region.y <= y < region.y + region.height):
-                return region, region.data
+        main = next((r for r in area.regions if r.type == "WINDOW" and _inside(r, x, y)), None)
+        if main is None:
+            return None, None
+        if any(r.type != "WINDOW" and r.width > 1 and r.height > 1 and _inside(r, x, y)
+               for r in area.regions):
+            return None, None
+        return main, main.data
     return None, None
+
+
+def _inside(rect, x, y):
+    return rect.x <= x < rect.x + rect.width and rect.y <= y < rect.y + rect.height

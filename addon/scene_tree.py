@@ -7,7 +7,7 @@ from the last build (tree_build.stale_reason says which).
 
 from . import build_params, native, session
 from .errors import UserError
-from .export import export_scene
+from .export import export_scene, rendered_objects
 from .tree_build import TreeBuild, fits_all_but, stale_reason
 
 NO_TRIANGLES = ("the scene has no visible mesh triangles (hidden, non-render and kdcast's own "
@@ -19,15 +19,49 @@ def export(context, *, smooth_normals=False):
     return export_scene(context.evaluated_depsgraph_get(), smooth_normals=smooth_normals)
 
 
+def export_to_build(context):
+    """The scene's arrays for Build Tree; a clear error when there is nothing to build."""
+    native.require("tree")  # before the export: a missing module is the first thing to say
+    ensure_idle()
+    arrays = export(context, smooth_normals=context.scene.kdcast.smooth_normals)
+    if arrays.triangle_count == 0:
+        raise UserError("Nothing to build: " + NO_TRIANGLES)
+    return arrays
+
+
 def prepare_build(context, arrays):
-    """A TreeBuild of ``arrays`` with the scene's build settings (run it anywhere)."""
+    """A TreeBuild of ``arrays`` with the scene's build settings (run it anywhere); it also
+    remembers which objects the scene rendered, so that later additions and deletions show."""
     kdcast = native.require("tree")
-    return TreeBuild(kdcast, arrays, build_params.kdtree_arguments(context.scene.kdcast),
-                     context.scene.name)
+    build = TreeBuild(kdcast, arrays, build_params.kdtree_arguments(context.scene.kdcast),
+                      context.scene.name)
+    build.scene_objects = rendered_objects(context.view_layer)
+    return build
+
+
+def adopt(build, tree, seconds, view_layer=None):
+    """Make a finished build the session's tree (on the main thread); the session. A build
+    that ran in the background is out of date at once if the scene changed meanwhile."""
+    state = build.store(session.state(), tree, seconds)
+    state.scene_objects = build.scene_objects
+    state.mark_current()
+    changed, state.changed_while_building = state.changed_while_building, None
+    if view_layer is not None and rendered_objects(view_layer) != build.scene_objects:
+        changed = "objects were added, deleted or hidden during the build"
+    state.out_of_date = changed
+    return state
+
+
+def ensure_idle():
+    """Refuse to trace or build while a Build Tree runs in the background."""
+    if session.state().build_progress is not None:
+        raise UserError("A kd-tree build is running: wait for it to finish, or press Esc to "
+                        "cancel it")
 
 
 def rebuild(context, arrays):
     """Build the tree over ``arrays`` now, on this thread, and make it the session's."""
+    ensure_idle()
     build = prepare_build(context, arrays)
     # The build runs natively with the GIL released; the callback (on this, Blender's main
     # thread) drives the cursor progress indicator so a long build is never silent.
@@ -41,12 +75,13 @@ def rebuild(context, arrays):
             tree, seconds = build.run(progress=lambda fraction: wm.progress_update(fraction) or True)
         finally:
             wm.progress_end()
-    return build.store(session.state(), tree, seconds)
+    return adopt(build, tree, seconds)
 
 
 def current(context, *, smooth_normals=False, require_triangles=True):
     """Export the scene; return the session with a tree over it, rebuilt only when stale."""
     native.require("tree")
+    ensure_idle()
     arrays = export(context, smooth_normals=smooth_normals)
     if require_triangles and arrays.triangle_count == 0:
         raise UserError("Nothing to trace: " + NO_TRIANGLES)
@@ -56,6 +91,7 @@ def current(context, *, smooth_normals=False, require_triangles=True):
         return rebuild(context, arrays)
     state.arrays = arrays  # materials or normals may have changed; the tree stays valid
     state.export_seconds = arrays.seconds
+    state.mark_current()  # whatever changed meanwhile, the tree still fits the scene
     return state
 
 

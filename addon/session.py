@@ -34,6 +34,25 @@ class SessionState:
     last_pick: "dict | None" = None
     last_collision: "dict | None" = None
     render_progress: "float | None" = None   # 0..1 while a modal preview runs
+    build_progress: "float | None" = None    # 0..1 while a modal Build Tree runs
+    # Staleness (scene_changes.py): why the results above no longer describe the scene, and
+    # what the tree was built over, to tell later changes from the build's own scene.
+    out_of_date: "str | None" = None
+    scene_objects: "frozenset | None" = None  # export.rendered_objects() at the build
+    own_updates: set = field(default_factory=set)  # objects whose selection kdcast just changed
+    changed_while_building: "str | None" = None
+
+    def busy(self):
+        """What runs in the background now ('build', 'preview'), or None."""
+        if self.build_progress is not None:
+            return "build"
+        if self.render_progress is not None:
+            return "preview"
+        return None
+
+    def mark_current(self):
+        """The results describe the scene again (a build, or a check found the tree valid)."""
+        self.out_of_date = None
 
     def clear_render(self):
         self.fps_kdtree = self.fps_brute = None

@@ -14,6 +14,7 @@ class TreeBuild:
         self.arrays = arrays          # scene_arrays.SceneArrays
         self.arguments = arguments    # build_params.kdtree_arguments(settings)
         self.scene_name = scene_name
+        self.scene_objects = None     # names of the objects rendered (export.rendered_objects)
 
     def run(self, progress=None):
         """(kdcast.KdTree, wall seconds); ``progress(fraction)`` returning False cancels it."""

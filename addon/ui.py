@@ -4,7 +4,7 @@ import textwrap
 
 import bpy
 
-from . import collisions, native, session
+from . import collisions, native, session, status
 from .build_params import FIXED
 
 
@@ -45,9 +45,11 @@ class KDCAST_PT_main(_KdtreePanel, bpy.types.Panel):
             return
         layout.prop(settings, "preset")
         layout.operator("kdcast.build_tree", icon="OUTLINER_DATA_LATTICE")
+        current = status.draw(layout, context)  # build progress, out-of-date warning
         stats = session.state().stats
         if stats:
             col = layout.column(align=True)
+            col.active = current
             col.label(text="{} triangles".format(stats.get("triangles")))
             col.label(text="{} nodes, {} leaves".format(stats.get("nodes"), stats.get("leaves")))
             col.label(text="Depth {} – {}".format(stats.get("min_depth"), stats.get("max_depth")))
@@ -112,6 +114,7 @@ class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):
             layout.operator("kdcast.render_preview", icon="RENDER_STILL")
         if state.pixels:
             col = layout.column(align=True)
+            col.active = status.is_current(context)
             col.label(text="{} pixels".format(state.pixels))
             col.label(text="Kd-tree: {} FPS".format(_fmt(state.fps_kdtree)))
             col.label(text="Linear list: {} FPS".format(_fmt(state.fps_brute)))
@@ -142,7 +145,9 @@ class KDCAST_PT_interact(_NeedsNative, bpy.types.Panel):
         layout = self.layout
         settings = context.scene.kdcast
         state = session.state()
-        layout.operator("kdcast.select_triangle", icon="EYEDROPPER")
+        row = layout.row(align=True)
+        row.operator("kdcast.select_triangle", icon="EYEDROPPER")
+        row.operator("kdcast.clear_pick", icon="X", text="")
         pick = state.last_pick
         if pick:
             layout.label(text="{} · polygon {} · {:.4g}".format(

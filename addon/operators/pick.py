@@ -1,11 +1,18 @@
-"""Select Triangle: click a triangle in a 3D Viewport (the button starts an eyedropper), or pass
-``origin`` and ``direction`` from a script. The logic is in pick.py."""
+"""Select Triangle: click a triangle in a 3D Viewport (the button waits for that click, as an
+eyedropper does), or pass ``origin`` and ``direction`` from a script; Clear Pick removes the
+pick's highlight. The logic is in pick.py."""
 
 import bpy
 from bpy.props import FloatVectorProperty
 
 from .. import pick
 from .common import redraw_areas, reported
+
+WAITING = "kdcast Select Triangle: click a triangle in the 3D Viewport (Esc / right-click cancels)"
+# Events that keep navigating the view while the operator waits for the click.
+NAVIGATION = {"MIDDLEMOUSE", "WHEELUPMOUSE", "WHEELDOWNMOUSE", "WHEELINMOUSE", "WHEELOUTMOUSE",
+              "TRACKPADPAN", "TRACKPADZOOM", "MOUSEROTATE", "MOUSESMARTZOOM", "MOUSEMOVE",
+              "INBETWEEN_MOUSEMOVE", "NDOF_MOTION", "TIMER", "TIMER_REPORT", "TIMERREGION"}
 
 
 class KDCAST_OT_select_triangle(bpy.types.Operator):
@@ -36,22 +43,15 @@ class KDCAST_OT_select_triangle(bpy.types.Operator):
         return {"FINISHED"}
 
     def invoke(self, context, event):
-        if bpy.app.background or context.window is None:
+        given = self.properties.is_property_set("direction")
+        if given or bpy.app.background or context.window is None:
             return self.execute(context)
-        if context.area is not None and context.area.type == "VIEW_3D" and \
-                context.region is not None and context.region.type == "WINDOW":
-            return self._pick_at(context, context.region, context.region_data,
-                                 event.mouse_region_x, event.mouse_region_y)
-        # Started from the sidebar button: wait for a click in a viewport.
+        # Wait for a click in a viewport. The click that pressed the button (or chose the menu
+        # entry) is over the sidebar or a menu, never over the scene: it is not the pick.
         context.window.cursor_modal_set("EYEDROPPER")
-        context.workspace.status_text_set("kdcast: click a triangle in a 3D Viewport "
-                                          "(Esc / right-click cancels)")
+        context.workspace.status_text_set(WAITING)
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
-
-    def _pick_at(self, context, region, region_3d, x, y):
-        self.origin, self.direction = pick.ray_under_mouse(region, region_3d, x, y)
-        return self.execute(context)
 
     def modal(self, context, event):
         if event.type in {"ESC", "RIGHTMOUSE"} and event.value == "PRESS":
@@ -60,13 +60,14 @@ class KDCAST_OT_select_triangle(bpy.types.Operator):
         if event.type == "LEFTMOUSE" and event.value == "PRESS":
             region, region_3d = pick.viewport_under(context.window.screen, event.mouse_x,
                                                     event.mouse_y)
-            if region is None:
+            if region is None:  # on the sidebar, a header, another editor: keep waiting
                 return {"RUNNING_MODAL"}
             self._end(context)
-            return self._pick_at(context, region, region_3d, event.mouse_x - region.x,
-                                 event.mouse_y - region.y)
-        if event.type in {"MIDDLEMOUSE", "WHEELUPMOUSE", "WHEELDOWNMOUSE", "MOUSEMOVE"}:
-            return {"PASS_THROUGH"}  # keep navigating while choosing
+            self.origin, self.direction = pick.ray_under_mouse(
+                region, region_3d, event.mouse_x - region.x, event.mouse_y - region.y)
+            return self.execute(context)
+        if event.type in NAVIGATION:
+            return {"PASS_THROUGH"}  # keep navigating (and drawing) while choosing
         return {"RUNNING_MODAL"}
 
     def _end(self, context):
@@ -74,5 +75,16 @@ class KDCAST_OT_select_triangle(bpy.types.Operator):
         context.workspace.status_text_set(None)
 
 
-CLASSES = (KDCAST_OT_select_triangle,)
+class KDCAST_OT_clear_pick(bpy.types.Operator):
+    """Remove the picked triangle's highlight (the face stays selected in its mesh)"""
+    bl_idname = "kdcast.clear_pick"
+    bl_label = "Clear Pick"
+    bl_options = {"REGISTER", "UNDO"}
 
+    def execute(self, context):
+        pick.clear()
+        redraw_areas(context, "VIEW_3D")
+        return {"FINISHED"}
+
+
+CLASSES = (KDCAST_OT_select_triangle, KDCAST_OT_clear_pick)

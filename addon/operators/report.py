@@ -28,12 +28,17 @@ class KDCAST_OT_write_report(bpy.types.Operator):
 
     def _write(self, context):
         settings = context.scene.kdcast
+        if session.state().busy():
+            raise UserError("kdcast is busy with a {}: wait for it, or press Esc to cancel it, "
+                            "then write the report".format(session.state().busy()))
         warning = None
-        if session.state().tree is None:
-            try:
-                scene_tree.current(context, smooth_normals=settings.smooth_normals)
-            except (UserError, native.NativeUnavailable) as exc:  # write what there is
-                warning = str(exc)
+        try:
+            # Never the statistics of a scene that changed: a stale tree is rebuilt first.
+            scene_tree.current(context, smooth_normals=settings.smooth_normals)
+        except (UserError, native.NativeUnavailable) as exc:  # write what there is
+            warning = str(exc)
+            if isinstance(exc, UserError) and session.state().tree is not None:
+                session.reset()  # the tree was of objects that are gone: report none
         content = report.build_report(context)
         markdown = report.to_markdown(content)
         report.write_text(markdown)

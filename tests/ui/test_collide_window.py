@@ -5,7 +5,6 @@ their highlight shows red in Solid shading (issue 13 item 6), and it does not ou
 import numpy as np
 
 import screen
-from issue13 import known
 from viewport import Viewport, colour_match
 from waiting import wait_for
 
@@ -42,7 +41,6 @@ def test_detected_triangles_are_blenders_own_overlaps_and_show_red(window, sideb
         sum(red), len(red))
 
 
-@known(4, "the collision highlight and the panel's results outlive the scene they were made for")
 def test_deleting_everything_takes_the_results_with_it(window, sidebar, shot):
     ball_in_the_floor(window, sidebar)
     panel_before = sidebar.content().crop(sidebar.look())
@@ -56,3 +54,6 @@ def test_deleting_everything_takes_the_results_with_it(window, sidebar, shot):
     assert not left, "still in the viewport after deleting everything: {}".format(left)
     assert (sidebar.content().crop(image) != panel_before).any(), \
         "the panel still shows the old tree and collision as if they were current"
+    texts = window.call("panel_texts")
+    assert any(t.startswith("Out of date") for t in texts), texts
+    assert window.call("session")["last_collision"] is None

@@ -5,7 +5,6 @@ pick's overlay shows orange in Solid shading."""
 import numpy as np
 
 import screen
-from issue13 import known
 from viewport import Viewport, colour_match
 from waiting import wait_for
 
@@ -29,7 +28,6 @@ def staged(window, sidebar):
     wait_for(lambda: window.call("session")["has_tree"], what="the tree")
 
 
-@known(2, "Select Triangle fires at once, through whatever lies behind the button")
 def test_select_triangle_waits_for_a_click(window, sidebar, shot):
     staged(window, sidebar)
     button = sidebar.find("kdcast.select_triangle")
@@ -46,9 +44,27 @@ def test_select_triangle_waits_for_a_click(window, sidebar, shot):
         state["last_pick"]["object"])
     assert window.call("objects") == before, "the selection changed before the click"
     window.key("Escape")
+    # Esc ended the wait: a click in the viewport now is Blender's own select, not a pick.
+    polygon, (x, y) = facing_polygon(window, "Box")
+    window.click(x, y)
+    window.sync()
+    assert window.call("session")["last_pick"] is None, "Esc did not end Select Triangle"
 
 
-@known(2, "Select Triangle fires at once, so the click that follows selects as Blender does")
+def test_right_click_cancels_and_clicks_on_the_sidebar_are_not_picks(window, sidebar, shot):
+    staged(window, sidebar)
+    button = sidebar.press("kdcast.select_triangle")
+    window.click(*button.centre)  # the sidebar overlaps the viewport: still not a pick
+    window.sync()
+    assert window.call("session")["last_pick"] is None, "a click on the sidebar picked"
+    left, _, _, bottom = window.call("viewport_rect")
+    window.click(left + 80, bottom - 30, button=3)  # right-click over empty space cancels
+    polygon, (x, y) = facing_polygon(window, "Box")
+    window.click(x, y)
+    window.sync()
+    assert window.call("session")["last_pick"] is None, "right-click did not cancel"
+
+
 def test_the_picked_face_is_the_one_under_the_click(window, sidebar, shot):
     staged(window, sidebar)
     polygon, (x, y) = facing_polygon(window, "Box")
@@ -62,6 +78,22 @@ def test_the_picked_face_is_the_one_under_the_click(window, sidebar, shot):
     pick = window.call("session")["last_pick"]
     assert (pick["object"], pick["polygon"]) == (expected["object"], expected["polygon"])
     assert window.call("mesh_selection", "Box") == [expected["polygon"]]
+    # Selecting the face is kdcast's own change: the tree and the pick stay current.
+    assert window.call("session")["out_of_date"] is None
+    assert window.call("overlays") == ["kdcast Picked Triangle"]
+
+
+def test_clear_pick_removes_the_highlight(window, sidebar, shot):
+    staged(window, sidebar)
+    polygon, (x, y) = facing_polygon(window, "Box")
+    sidebar.press("kdcast.select_triangle")
+    window.click(x, y)
+    wait_for(lambda: window.call("session")["last_pick"], timeout=10, what="a pick")
+    sidebar.press("kdcast.clear_pick")
+    wait_for(lambda: not window.call("overlays"), timeout=10, what="the highlight to go",
+             finding=True)
+    shot("cleared")
+    assert window.call("session")["last_pick"] is None
 
 
 def test_pick_overlay_is_orange_in_solid_shading(window, sidebar, shot):

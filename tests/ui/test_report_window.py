@@ -48,7 +48,6 @@ def test_report_text_opens_at_its_first_line(window, sidebar, shot):
     assert all(editor["top"] == 0 for editor in text["editors"])
 
 
-@known(4, "Write Report on an emptied scene writes the previous tree's statistics")
 def test_report_of_an_emptied_scene_is_not_the_old_tree(window, sidebar, tmp_path):
     path = str(tmp_path / "report.json")
     scene = built(window, sidebar, json_path=path)
@@ -56,12 +55,14 @@ def test_report_of_an_emptied_scene_is_not_the_old_tree(window, sidebar, tmp_pat
     window.key("a", "Delete")
     wait_for(lambda: not [o for o in window.call("objects") if not o["owned"]],
              what="the objects to go")
-    press_write_report(window, sidebar)
+    messages = press_write_report(window, sidebar)
     with open(path) as handle:
         report = json.load(handle)
     assert report["triangles"] != scene["triangles"], \
         "the report of the empty scene has the deleted scene's {} triangles".format(
             report["triangles"])
+    assert report["triangles"] is None and report["nodes"] is None
+    assert any("no visible mesh triangles" in m for m in messages), messages
 
 
 @known(11, "a report path in a folder that does not exist silently creates that folder")
