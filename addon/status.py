@@ -36,11 +36,12 @@ def draw(layout, context):
     Returns whether the results shown below describe the scene (for ``layout.active``)."""
     state = session.state()
     if state.build_progress is not None:
-        text = "Building the tree {:.0f} % (Esc cancels)".format(100 * state.build_progress)
+        text = "Building the tree: {:.0f} %".format(100 * state.build_progress)
         if hasattr(layout, "progress"):  # Blender 4.0+
             layout.progress(factor=state.build_progress, text=text)
         else:
             layout.label(text=text, icon="TIME")
+        layout.label(text="Esc cancels the build", icon="BLANK1")
         return state.tree is not None and out_of_date(context) is None
     reason = out_of_date(context)
     if reason is None:

@@ -19,6 +19,7 @@ from screen import Rect
 
 SENTINEL = "kdcast-ui-probe"
 TAB_STRIP = 30  # the category tabs sit in the region's rightmost pixels
+SCROLL_STEPS = 6  # wheel notches tried to bring a button below the region's end into view
 
 
 class ButtonNotFound(RuntimeError):
@@ -213,6 +214,26 @@ class Sidebar:
         return self._find(idname, open_panels)[0]
 
     def _find(self, idname, open_panels=True):
+        rect, shot = self._find_here(idname, open_panels)
+        if rect is not None or not open_panels:
+            return rect, shot
+        # Below (or above) what the region shows: scroll with the wheel, as a person would.
+        for wheel in (5, 4):  # X's wheel down, then up (past where it started)
+            for _ in range(SCROLL_STEPS * (1 if wheel == 5 else 2)):
+                self.scroll(wheel)
+                rect, shot = self._find_visible(idname)
+                if rect is not None:
+                    return rect, shot
+        return None, shot
+
+    def scroll(self, wheel):
+        """One wheel notch over the panels (5: down, 4: up)."""
+        self.window.move(*self.content().centre)
+        self.window.sync()
+        self.window.press_here(wheel)
+        self.window.sync()
+
+    def _find_here(self, idname, open_panels=True):
         rect, shot = self._find_visible(idname)
         if rect is not None or not open_panels:
             return rect, shot

@@ -9,7 +9,6 @@ import time
 
 import pytest
 
-from issue13 import known
 from waiting import wait_for
 
 GOAL = 500_000
@@ -39,7 +38,6 @@ def wait_until_answering(window, timeout=300):
             raise RuntimeError("Blender has not answered for {} s".format(timeout))
 
 
-@known(3, "Build Tree blocks Blender: no redraw, no progress, keys wait until the end")
 def test_window_answers_and_shows_progress_while_building(big_scene, sidebar, shot):
     window = big_scene
     fresh_build(window, sidebar)
@@ -55,13 +53,14 @@ def test_window_answers_and_shows_progress_while_building(big_scene, sidebar, sh
         still_building = not window.call("session")["has_tree"]
         assert still_building and (first != second).any(), \
             "the screen showed no progress during the build"
+        assert any(t.startswith("Building the tree") for t in window.call("panel_texts")), \
+            "the panel does not show the build's progress"
     finally:
         wait_until_answering(window)
         wait_for(lambda: window.call("session")["has_tree"], timeout=300,
                  what="the build to end")
 
 
-@known(3, "Esc during Build Tree is only seen once the build has finished")
 def test_esc_cancels_a_build(big_scene, sidebar, shot):
     window = big_scene
     mark = window.log_mark()
