@@ -239,6 +239,19 @@ class BlenderWindow:
         png_file.write_png(path, image)
         return path
 
+    def readme_shot(self, image, name):
+        """Save ``image`` as NAME.png in the folder KDCAST_UI_SCREENSHOTS names (relative to the
+        repository, e.g. docs/ui: the README's pictures), when it is set; the path or None."""
+        folder = os.environ.get("KDCAST_UI_SCREENSHOTS")
+        if not folder:
+            return None
+        import png_file
+        folder = os.path.join(REPO, folder)
+        os.makedirs(folder, exist_ok=True)
+        path = os.path.join(folder, name + ".png")
+        png_file.write_png(path, image)
+        return path
+
     def sync(self, timeout=10.0):
         """Return once Blender has handled the input sent so far and drawn the result: two
         channel round trips (timers run at the start of an event-loop pass, drawing at its end)."""

@@ -240,6 +240,14 @@ def show_image_editor(area_type="PROPERTIES"):
     return index
 
 
+def fit_image_editor(index):
+    """Zoom the Image Editor ``index`` so its whole image shows (for the README's picture)."""
+    area = _window().screen.areas[index]
+    with bpy.context.temp_override(window=_window(), area=area, region=_region(area)):
+        bpy.ops.image.view_all(fit_view=True)
+    area.tag_redraw()
+
+
 def image_editor_view(index):
     """Where the Image Editor ``index`` shows its image: its screen rectangle and zoom."""
     area = _window().screen.areas[index]

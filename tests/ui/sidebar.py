@@ -245,7 +245,23 @@ class Sidebar:
                                             above=min(below_headers) if below_headers else None)
             if rect is not None:
                 return rect, shot
+            if not below_headers:  # the last panel: its rows may run past the region's end
+                rect, shot = self._find_scrolling(idname)
+                if rect is not None:
+                    return rect, shot
             self.toggle(chevron)
+        return None, shot
+
+    def _find_scrolling(self, idname):
+        """Scroll down notch by notch looking for the button; back up when it is not there."""
+        shot = None
+        for _ in range(SCROLL_STEPS):
+            self.scroll(5)
+            rect, shot = self._find_visible(idname)
+            if rect is not None:
+                return rect, shot
+        for _ in range(SCROLL_STEPS):
+            self.scroll(4)
         return None, shot
 
     def press(self, idname):

@@ -36,8 +36,10 @@ def boxes_shown(window, sidebar):
     wait_for(lambda: window.call("box_objects"), what="the box objects")
     with_meshes = shot("with-meshes")
     viewport = Viewport(window).rect
-    window.save(Rect(viewport.left + 200, viewport.top + 150, viewport.right - 260,
-                     viewport.bottom - 80).crop(with_meshes), "readme-boxes-in-the-viewport")
+    readme = Rect(viewport.left + 200, viewport.top + 150, viewport.right - 260,
+                  viewport.bottom - 80).crop(with_meshes)
+    window.save(readme, "readme-boxes-in-the-viewport")
+    window.readme_shot(readme, "boxes")
     window.call("hide", SCENE_MESHES)
     return dict(bare=bare, reports=window.reports(mark), boxes=window.call("tree_boxes"),
                 colours={o["depth"]: o["color"] for o in window.call("box_objects")},

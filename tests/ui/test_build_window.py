@@ -67,9 +67,14 @@ def test_esc_cancels_a_build(big_scene, sidebar, shot):
     pressed = fresh_build(window, sidebar)
     time.sleep(1.0)
     window.pointer_away()
+    escaped = time.monotonic()
     window.key("Escape")
     wait_until_answering(window)
+    wait_for(lambda: window.call("session")["build_progress"] is None, timeout=10,
+             what="Esc to stop the build", finding=True)
+    stopped = time.monotonic() - escaped
     shot("after-esc")
     assert not window.call("session")["has_tree"], "the build ran to its end despite Esc"
+    assert stopped < 2.5, "the build took {:.1f} s to stop after Esc".format(stopped)
     assert time.monotonic() - pressed < 30
     assert any("cancel" in message.lower() for message in window.reports(mark))

@@ -33,9 +33,11 @@ def cut_rows(window, sidebar, shot, name, open_panels=True):
     """Screen rows of the panels whose text differs between the sidebar's default width and a
     sidebar WIDER pixels wider (with every panel open), and the default screenshot.
 
-    The scene's objects are hidden first: the sidebar's margins let the viewport through.
+    The view turns to the empty sky first: the sidebar's margins let the viewport through.
+    (Hiding the objects instead would change the scene, and mark the panel's results out of
+    date.)
     """
-    window.call("hide", [o["name"] for o in window.call("objects")])
+    window.call("set_view", rotation=(175.0, 0.0, 0.0), location=(0.0, 0.0, 50.0), distance=5.0)
     if open_panels:
         sidebar.open_all()
     region = sidebar.region(fresh=True)
@@ -75,7 +77,9 @@ def test_label_check_tells_cut_rows_from_whole_ones_on_blenders_own_tabs(window,
 def test_no_label_is_cut_at_the_default_sidebar_width(window, sidebar, shot):
     with_results(window, sidebar)
     cut, image = cut_rows(window, sidebar, shot, "kdtree-tab")
-    window.save(sidebar.region().crop(image), "readme-panel-with-results")
+    readme = sidebar.region().crop(image)
+    window.save(readme, "readme-panel-with-results")
+    window.readme_shot(readme, "panel")
     if cut:
         marked = image.copy()
         content = sidebar.content()
@@ -205,7 +209,6 @@ def test_boxes_on_an_empty_scene_say_what_is_missing(window, sidebar):
 BUILD_RANGES = ("traversal_cost", "intersection_cost", "empty_bonus", "max_depth", "leaf_size")
 
 
-@known("K_T/K_I", "Build Settings allow K_T = 0 (min=0.0), which the native build refuses")
 def test_every_build_setting_the_panel_allows_builds(window, sidebar):
     window.call("reset_scene", "cube")
     refused = window.call("build_at_setting_extremes", list(BUILD_RANGES))

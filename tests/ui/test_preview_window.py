@@ -1,6 +1,7 @@
 """Ray-cast Preview in the real window: what the Image Editor shows (issue 13 item 5), Esc
 during a render, and the items about renders that are slow (8) or large (11)."""
 
+import os
 import time
 
 import numpy as np
@@ -18,6 +19,13 @@ def render_finished(window):
 def press_preview(window, sidebar, timeout=120):
     sidebar.press("kdcast.render_preview")
     wait_for(lambda: render_finished(window), timeout=timeout, what="the preview render")
+
+
+def press_preview_from_script(window):
+    """Render as a script does (the sidebar is not on screen while the 3D Viewport shows an
+    Image Editor)."""
+    window.call("run_operator", "render_preview")
+    wait_for(lambda: render_finished(window), timeout=120, what="the preview render")
 
 
 def screen_point(view, x, y):
@@ -50,6 +58,16 @@ def test_image_editor_shows_the_stored_values_background_64(window, sidebar, sho
     worst = max(abs(int(s) - int(d)) for stored, shown in samples for s, d in zip(stored, shown))
     assert worst <= 2, "the Image Editor shows values up to {} off the stored ones".format(worst)
     window.save(region.crop(image), "readme-preview-in-image-editor")
+    if os.environ.get("KDCAST_UI_SCREENSHOTS"):  # the README's picture: a wide editor, fitted
+        window.call("reset_scene", "the_scene")
+        wide = window.call("show_image_editor", "VIEW_3D")
+        press_preview_from_script(window)
+        window.call("fit_image_editor", wide)
+        window.pointer_away()
+        picture = Rect.of(window.call("image_editor_view", wide)["region"]).crop(
+            window.wait_until_still())
+        window.call("reset_scene", "the_scene")  # the 3D Viewport comes back
+        window.readme_shot(picture, "preview")
 
 
 @known(5, "the preview is always 640 x 480 (4:3) "
