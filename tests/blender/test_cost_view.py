@@ -63,7 +63,9 @@ def test_the_cost_preview_is_kdcast_cost_view(addon, kdcast, render_scene, count
     assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
     state = addon.session.state()
     image, counts = direct_cost_render(addon, kdcast, render_scene, cost=counter.lower())
-    np.testing.assert_allclose(preview_pixels()[..., :3], image, rtol=0, atol=1e-6)
+    # The preview image is 8-bit (issue 13 item 5): the renderer's values rounded to 256 levels.
+    in_8_bits = np.rint(np.clip(image, 0.0, 1.0) * 255.0) / 255.0
+    np.testing.assert_allclose(preview_pixels()[..., :3], in_8_bits, rtol=0, atol=1e-6)
     np.testing.assert_array_equal(state.cost_counts.nodes, counts.nodes)
     np.testing.assert_array_equal(state.cost_counts.tests, counts.tests)
     cost = state.cost
