@@ -15,12 +15,14 @@ bl_info = {
     "category": "3D View",
 }
 
-from . import collisions, cost_legend, operators, props, session, ui  # noqa: E402  (bl_info first for 3.4)
+from . import (box_drawing, collisions, cost_legend, operators, props, scene_changes,  # noqa: E402
+               session, ui)  # (bl_info first for 3.4)
 
 # Registration order: settings first (operators and panels read them), then the operators, the
-# live-collision handlers, the panels (and the Cost View legend's icons) and the session's
-# file-load handler.
-_MODULES = (props, operators, collisions, ui, cost_legend, session)
+# live-collision handlers, the boxes' draw handler, the panels (and the Cost View legend's icons),
+# the session's file-load handler and the handler that marks results out of date when the scene
+# changes.
+_MODULES = (props, operators, collisions, box_drawing, ui, cost_legend, session, scene_changes)
 
 
 def register():

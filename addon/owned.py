@@ -48,7 +48,9 @@ def mesh_object(coll, name, vertices, edges=None, triangles=None, color=(1.0, 1.
             mesh.polygons.foreach_set("loop_total", np.full(count, 3, np.int32))
         except (AttributeError, TypeError):
             pass
-    mesh.update(calc_edges=triangles is not None)
+    # Blender 3.4 draws a face-less edge only when it carries the "loose" flag (4.x derives it).
+    mesh.update(calc_edges=triangles is not None,
+                calc_edges_loose=edges is not None and triangles is None)
     mesh[OWNED_KEY] = True
     obj = bpy.data.objects.new(name, mesh)
     obj[OWNED_KEY] = True

@@ -7,7 +7,8 @@
 #   bash scripts/setup.sh --tests   also what scripts/test.sh needs: pytest in Blender's Python,
 #                                   all three Pythons (missing ones stop it), and .venv-bpy45 /
 #                                   .venv-bpy50 (Python 3.11) and .venv-bpy52 / .venv-bpy53 (3.13)
-#                                   with the PyPI bpy 4.5, 5.0.1, 5.2 LTS and 5.3 wheels
+#                                   with the PyPI bpy 4.5, 5.0.1, 5.2 LTS and 5.3 wheels,
+#                                   and for the window tests (ui-3.4) xvfb, xdotool, imagemagick, Mesa
 #
 # Environment: BLENDER=/path/to/blender picks a Blender. Pythons are found by
 # blender_scripts/find_python.py: PYTHON311= / PYTHON312= / PYTHON313= (PYTHON= is read as
@@ -66,6 +67,14 @@ command -v "$python" >/dev/null || missing+=(python3)
   2>/dev/null || missing+=(python3-dev)
 command -v c++ >/dev/null || missing+=(g++)
 command -v cmake >/dev/null || missing+=(cmake)
+# The ui-3.4 suite (tests/ui): a virtual display, synthetic clicks and keys, screenshots, and
+# Mesa's software OpenGL for Blender's window.
+if [ "$for_tests" = 1 ]; then
+  command -v Xvfb >/dev/null || missing+=(xvfb)
+  command -v xdotool >/dev/null || missing+=(xdotool)
+  command -v import >/dev/null || missing+=(imagemagick)
+  compgen -G "/usr/lib/*/dri/swrast_dri.so" >/dev/null || missing+=(libgl1-mesa-dri)
+fi
 
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then

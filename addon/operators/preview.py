@@ -1,4 +1,4 @@
-"""Ray-cast Preview: kdcast.render into the float image "kdcast Preview" (preview.py, render_job.py).
+"""Ray-cast Preview: kdcast.render into the image "kdcast Preview" (preview.py, render_job.py).
 
 Headless (EXEC_DEFAULT, ``blender -b``) it renders synchronously. Invoked from the UI it renders
 on a worker thread (background.BackgroundJob; kdcast releases the GIL) while a modal handler shows
