@@ -6,7 +6,9 @@ One Blender window serves the whole session: it starts with the add-on zip from
 blender_scripts/build_addon_zip.py installed into a throwaway user folder, and every test gets a
 fresh scene in it. Screenshots of each step go to out/ui-3.4/ (KDCAST_UI_SHOTS to move them);
 a failing test adds one of the moment it failed; Blender's console (blender.log) and the
-harness's own notes (harness.log) end up there too. Needs Xvfb, xdotool and ImageMagick's import
+harness's own notes (harness.log) end up there too. With KDCAST_UI_SCREENSHOTS=docs/ui the
+tests that show the panel, the preview and the boxes also write the README's pictures there
+(panel.png, preview.png, boxes.png). Needs Xvfb, xdotool and ImageMagick's import
 (apt: xvfb xdotool imagemagick): the suite fails, never skips, when they are missing.
 """
 
@@ -36,11 +38,12 @@ def blender_executable():
 
 
 def build_zip(folder):
-    """dist-style add-on zip with the current native build bundled (blender_scripts/build_addon_zip.py)."""
+    """dist-style add-on zip with .venv's current native build bundled beside the modules the
+    set-up bundled for the other Pythons (blender_scripts/build_addon_zip.py)."""
     import build_addon_zip
     with open("/tmp/kdcast-vendor.lock", "w") as lock:  # other suites may bundle at the same time
         fcntl.flock(lock, fcntl.LOCK_EX)
-        build_addon_zip.vendor(build_addon_zip.find_kdcast())
+        build_addon_zip.vendor_package(build_addon_zip.find_kdcast())
         return build_addon_zip.build_zip(os.path.join(folder, "kdcast_addon.zip"))
 
 

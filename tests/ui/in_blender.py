@@ -110,7 +110,7 @@ def reset_scene(kind="the_scene", goal=1000):
     """
     import scenes  # tests/blender/scenes.py
     module = addon()
-    module.operators.collide.set_live(False)
+    module.collisions.set_live(False)
     if bpy.context.mode != "OBJECT":
         bpy.ops.object.mode_set(mode="OBJECT")
     for collection in (bpy.data.objects, bpy.data.meshes, bpy.data.curves, bpy.data.materials,
@@ -374,7 +374,9 @@ def session():
                        last_pick=state.last_pick, last_collision=state.last_collision,
                        pixels=state.pixels, width=state.width, height=state.height,
                        fps_kdtree=state.fps_kdtree, fps_brute=state.fps_brute,
-                       render_progress=state.render_progress))
+                       render_progress=state.render_progress,
+                       build_progress=getattr(state, "build_progress", None),
+                       out_of_date=getattr(state, "out_of_date", None)))
 
 
 def image(name="kdcast Preview"):
@@ -651,6 +653,18 @@ def build_at_setting_extremes(names):
                 refused.append("{}={}: {}".format(name, value, result[1].strip()))
         settings.property_unset(name)
     return refused
+
+
+def panel_texts():
+    """The texts of the labels the Kd-tree panels draw now (what a person reads there)."""
+    return [item["text"] for item in panel_items() if item["kind"] in {"label", "progress"}]
+
+
+def overlays():
+    """Names of kdcast's highlight overlays in the scene."""
+    return sorted(o.name for o in bpy.context.scene.objects
+                  if o.get("kdcast_owned") and o.name.startswith("kdcast ")
+                  and o.users_collection and o.users_collection[0].name == "kdcast Highlights")
 
 
 def pick_with_ray(origin, direction):
