@@ -133,20 +133,40 @@ def to_markdown(report):
 
 
 def write_text(markdown):
-    """Put ``markdown`` into the "kdcast Report" Text datablock (created when missing)."""
+    """Put ``markdown`` into the "kdcast Report" Text datablock (created when missing), read
+    from its first line: the cursor at its start and every Text Editor showing it scrolled up."""
     text = bpy.data.texts.get(REPORT_TEXT_NAME) or bpy.data.texts.new(REPORT_TEXT_NAME)
     text.clear()
-    text.write(markdown)
+    text.write(markdown)  # leaves the cursor after the last line
+    text.current_line_index = text.select_end_line_index = 0
+    text.current_character = text.select_end_character = 0
+    window_manager = getattr(bpy.context, "window_manager", None)
+    for window in (window_manager.windows if window_manager is not None else ()):
+        for area in window.screen.areas if window.screen is not None else ():
+            if area.type == "TEXT_EDITOR" and area.spaces.active.text == text:
+                area.spaces.active.top = 0
+                area.tag_redraw()
     return text
 
 
-def write_file(path, content):
-    """Write ``content`` to ``path`` (Blender's // paths allowed); return the absolute path."""
+def checked_path(path):
+    """``path`` (Blender's // paths allowed) as an absolute path whose folder exists; a
+    UserError naming the folder otherwise (kdcast never creates folders)."""
     path = bpy.path.abspath(path)
     folder = os.path.dirname(path)
+    if os.path.isdir(path):
+        raise UserError("Cannot write the report to '{}': it is a folder; add a file "
+                        "name".format(path))
+    if folder and not os.path.isdir(folder):
+        raise UserError("Cannot write the report to '{}': the folder '{}' does not exist "
+                        "(create it first, or choose a folder that exists)".format(path, folder))
+    return path
+
+
+def write_file(path, content):
+    """Write ``content`` to ``path`` (checked_path); return the absolute path."""
+    path = checked_path(path)
     try:
-        if folder:
-            os.makedirs(folder, exist_ok=True)
         with open(path, "w", encoding="utf-8") as handle:
             handle.write(content)
     except OSError as exc:

@@ -12,7 +12,7 @@ from .common import reported
 
 
 class KDCAST_OT_write_report(bpy.types.Operator):
-    """Write the tree statistics, preview FPS and sweep-step code locations as a report"""
+    """Write the tree's statistics and the preview's speed to the "kdcast Report" text and files"""
     bl_idname = "kdcast.write_report"
     bl_label = "Write Report"
     bl_options = {"REGISTER"}
@@ -34,12 +34,15 @@ class KDCAST_OT_write_report(bpy.types.Operator):
                 scene_tree.current(context, smooth_normals=settings.smooth_normals)
             except (UserError, native.NativeUnavailable) as exc:  # write what there is
                 warning = str(exc)
+        json_path = self.json_path or settings.report_json_path
+        markdown_path = self.markdown_path or settings.report_markdown_path
+        for path in (json_path, markdown_path):  # refuse a bad path before writing anything
+            if path:
+                report.checked_path(path)
         content = report.build_report(context)
         markdown = report.to_markdown(content)
         report.write_text(markdown)
         written = [report.REPORT_TEXT_NAME]
-        json_path = self.json_path or settings.report_json_path
-        markdown_path = self.markdown_path or settings.report_markdown_path
         if json_path:
             written.append(report.write_file(json_path, json.dumps(content, indent=2) + "\n"))
         if markdown_path:

@@ -124,6 +124,7 @@ def test_zip_installs_and_works_in_a_fresh_blender(addon, addon_zip, tmp_path):
     folders; then Build Tree, Ray-cast Preview, Show Bounding Boxes and Write Report on the
     factory scene, and disable."""
     out = tmp_path / "out"
+    out.mkdir()  # Write Report refuses a folder that does not exist
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"),
                BLENDER_USER_SCRIPTS=str(tmp_path / "user" / "scripts"),
                BLENDER_USER_CONFIG=str(tmp_path / "user" / "config"))

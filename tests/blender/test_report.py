@@ -21,6 +21,7 @@ def test_report_after_build_and_both_renders(addon, kdcast, tmp_path):
     bpy.ops.kdcast.render_preview()
     settings.accelerator = "BRUTE"
     bpy.ops.kdcast.render_preview()
+    (tmp_path / "out").mkdir()
     json_path, md_path = tmp_path / "out" / "report.json", tmp_path / "report.md"
     assert bpy.ops.kdcast.write_report(json_path=str(json_path),
                                        markdown_path=str(md_path)) == {"FINISHED"}
@@ -65,6 +66,23 @@ def test_unwritable_path_is_a_clear_error(addon, tmp_path):
     (tmp_path / "taken").mkdir()
     with pytest.raises(RuntimeError, match="Cannot write the report"):
         bpy.ops.kdcast.write_report(json_path=str(tmp_path / "taken"))
+
+
+def test_a_folder_that_does_not_exist_is_refused_and_never_made(addon, tmp_path):
+    scenes.cube()
+    path = tmp_path / "no" / "such" / "report.json"
+    with pytest.raises(RuntimeError, match="folder .* does not exist"):
+        bpy.ops.kdcast.write_report(json_path=str(path))
+    assert not (tmp_path / "no").exists()
+
+
+def test_the_report_text_reads_from_its_first_line(addon):
+    scenes.cube()
+    assert bpy.ops.kdcast.write_report() == {"FINISHED"}
+    text = bpy.data.texts["kdcast Report"]
+    assert len(text.lines) > 10
+    assert (text.current_line_index, text.current_character) == (0, 0)
+    assert (text.select_end_line_index, text.select_end_character) == (0, 0)
 
 
 def test_report_threads_follow_the_setting(addon, kdcast):
