@@ -11,7 +11,7 @@ from .export import export_scene
 from .tree_build import TreeBuild, fits_all_but, stale_reason
 
 NO_TRIANGLES = ("the scene has no visible mesh triangles (hidden, non-render and kdcast's own "
-                "objects are left out)")
+                "objects are left out): add a mesh or show one")
 
 
 def export(context, *, smooth_normals=False):
@@ -44,12 +44,15 @@ def rebuild(context, arrays):
     return build.store(session.state(), tree, seconds)
 
 
-def current(context, *, smooth_normals=False, require_triangles=True):
-    """Export the scene; return the session with a tree over it, rebuilt only when stale."""
+def current(context, *, smooth_normals=False, require_triangles=True,
+            nothing="Nothing to trace"):
+    """Export the scene; return the session with a tree over it, rebuilt only when stale.
+    Without triangles (and ``require_triangles``) the error starts with ``nothing``, what the
+    caller could not do."""
     native.require("tree")
     arrays = export(context, smooth_normals=smooth_normals)
     if require_triangles and arrays.triangle_count == 0:
-        raise UserError("Nothing to trace: " + NO_TRIANGLES)
+        raise UserError("{}: {}".format(nothing, NO_TRIANGLES))
     state = session.state()
     key = build_params.tree_key(context.scene.kdcast)
     if stale_reason(state, context.scene.name, key, arrays) is not None:

@@ -7,6 +7,8 @@ renders), and ``store``d into the session on the main thread.
 
 import time
 
+from .readable import count, duration
+
 
 class TreeBuild:
     def __init__(self, kdcast, arrays, arguments, scene_name):
@@ -39,9 +41,11 @@ class TreeBuild:
 
 
 def stats_summary(stats):
-    """One line about a built tree (kdcast.KdTree.stats), for the Info report."""
-    return ("{triangles} triangles, {nodes} nodes, {leaves} leaves, depth {min_depth}-{max_depth}, "
-            "built in {build_seconds:.3f} s".format(**stats))
+    """One line about a built tree (kdcast.KdTree.stats), for the Info report: the panel writes
+    the same numbers the same way (readable)."""
+    return "{} triangles, {} nodes, {} leaves, depth {}-{}, built in {}".format(
+        count(stats["triangles"]), count(stats["nodes"]), count(stats["leaves"]),
+        stats["min_depth"], stats["max_depth"], duration(stats["build_seconds"]))
 
 
 def stale_reason(state, scene_name, key, arrays):

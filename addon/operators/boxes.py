@@ -2,12 +2,12 @@
 
 import bpy
 
-from .. import boxes, scene_tree
+from .. import boxes, readable, scene_tree
 from .common import redraw_areas, reported
 
 
 class KDCAST_OT_show_boxes(bpy.types.Operator):
-    """Draw the kd-tree's node boxes, each shrunk to 0.99^depth of its size"""
+    """Draw the kd-tree's node boxes in the viewport, one colour per tree level"""
     bl_idname = "kdcast.show_boxes"
     bl_label = "Show Bounding Boxes"
     bl_options = {"REGISTER", "UNDO"}
@@ -18,20 +18,24 @@ class KDCAST_OT_show_boxes(bpy.types.Operator):
     def _show(self, context):
         settings = context.scene.kdcast
         boxes.check_depths(settings.box_min_depth, settings.box_max_depth)
-        state = scene_tree.current(context, smooth_normals=settings.smooth_normals)
+        state = scene_tree.current(context, smooth_normals=settings.smooth_normals,
+                                   nothing="No boxes to show")
         drawn = boxes.show(context.scene, state.tree, settings.box_min_depth,
                            settings.box_max_depth, settings.boxes_leaves_only)
         if drawn == 0:
-            self.report({"WARNING"}, "No tree nodes in depths {}-{}".format(
-                settings.box_min_depth, settings.box_max_depth))
+            self.report({"WARNING"}, "The tree has no nodes at depths {}-{}: lower Depth From "
+                                     "(its deepest level is {})".format(
+                                         settings.box_min_depth, settings.box_max_depth,
+                                         state.stats.get("max_depth")))
             return {"FINISHED"}
         redraw_areas(context, "VIEW_3D")
-        self.report({"INFO"}, "kdcast: {} boxes drawn in '{}'".format(drawn, boxes.BOXES_COLLECTION))
+        self.report({"INFO"}, "kdcast: {} boxes drawn in '{}'".format(readable.count(drawn),
+                                                                      boxes.BOXES_COLLECTION))
         return {"FINISHED"}
 
 
 class KDCAST_OT_clear_boxes(bpy.types.Operator):
-    """Remove the kd-tree boxes (the "kdcast Boxes" collection and its meshes)"""
+    """Remove the kd-tree's boxes from the scene"""
     bl_idname = "kdcast.clear_boxes"
     bl_label = "Clear Boxes"
     bl_options = {"REGISTER", "UNDO"}

@@ -23,7 +23,7 @@ class KDCAST_OT_detect_collisions(bpy.types.Operator):
 
 
 class KDCAST_OT_clear_collisions(bpy.types.Operator):
-    """Remove the collision highlight"""
+    """Remove the collision highlight and its result"""
     bl_idname = "kdcast.clear_collisions"
     bl_label = "Clear Highlight"
     bl_options = {"REGISTER", "UNDO"}

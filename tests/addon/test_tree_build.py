@@ -82,7 +82,11 @@ def test_brute_force_is_built_once(kdcast):
 def test_stats_summary():
     line = tree_build.stats_summary(dict(triangles=12, nodes=5, leaves=3, min_depth=1, max_depth=2,
                                          build_seconds=0.0015))
-    assert line == "12 triangles, 5 nodes, 3 leaves, depth 1-2, built in 0.002 s"
+    assert line == "12 triangles, 5 nodes, 3 leaves, depth 1-2, built in 1.5 ms"
+    line = tree_build.stats_summary(dict(triangles=1322823, nodes=2645645, leaves=1322823,
+                                         min_depth=3, max_depth=26, build_seconds=8.24))
+    assert line == ("1,322,823 triangles, 2,645,645 nodes, 1,322,823 leaves, depth 3-26, "
+                    "built in 8.24 s")
 
 
 def test_a_failing_job_hands_its_error_over():
