@@ -66,34 +66,41 @@ class Setting:
         return bool(np.float32(self.minimum) <= value <= np.float32(self.maximum))
 
 
+# What each setting does for the person choosing it, and when to change it: the add-on's tooltips
+# are these texts (sentence-cased), so they name no paper, formula or symbol.
 _DOCS = {
-    "traversal_cost": "K_T, the SAH cost of stepping through one node: higher makes splits look "
-                      "dearer, so trees are shallower",
-    "intersection_cost": "K_I, the SAH cost of one ray-triangle test: higher makes leaves look "
-                         "dearer, so trees are deeper",
-    "empty_bonus": "lambda, the SAH cost factor of a split that cuts off empty space (below 1 "
-                   "rewards it; 1 turns the bonus off)",
-    "max_depth": "deepest tree level",
-    "clip": "perfect splits: clip each triangle to the node's box before splitting (off: plain "
-            "triangle bounds, a faster build of a slower tree)",
-    "leaf_size": "nodes with at most this many triangles become leaves without a sweep; 0 lets the "
-                 "SAH decide every leaf",
+    "traversal_cost": "how dear the build counts stepping through one tree node: raise it for a "
+                      "smaller, shallower tree that builds faster; lower it for a deeper one",
+    "intersection_cost": "how dear the build counts testing one triangle: raise it for a deeper "
+                         "tree with smaller leaves (faster rays, slower build, more memory)",
+    "empty_bonus": "how much the build favours cutting off empty space (1: no preference; lower "
+                   "wraps objects tighter, which speeds up rays that miss)",
+    "max_depth": "deepest level the tree may reach; 0 makes one leaf of every triangle (no tree)",
+    "clip": "perfect splits: fit each triangle to the node it is split in, for a faster tree; "
+            "turn off for a quicker build of a slower tree",
+    "leaf_size": "nodes with at most this many triangles stop splitting; 0 lets the build decide "
+                 "every leaf; raise it for a quicker build of a slower tree",
     "max_duplication": "bound on reference growth: at most this many references per triangle "
                        "(inf: no bound)",
     "algorithm": "'nlog2n' sorts every node's events, 'nlogn' sorts once at the root; the same tree",
-    "threads": "worker threads of the build, the queries, the render and collide",
-    "intersector": "the ray-triangle test: 'watertight' (float32, no leaks through shared edges), "
-                   "'fast' (Moller-Trumbore, may leak) or 'float64' (watertight in double)",
-    "shading": "kdcast.render's lighting: 'simple' ((0.5 + |N.L|) Kd) or 'brdf' (Blinn-Phong "
-               "microfacet with Schlick Fresnel)",
+    "threads": "worker threads for the build, the preview and the queries; fewer leave cores "
+               "free for other work",
+    "intersector": "the ray-triangle test: 'watertight' (no ray slips through an edge two "
+                   "triangles share), 'fast' (a single-ray test that can let a ray through exactly "
+                   "at a shared edge) or 'float64' (watertight in double precision: slowest, most "
+                   "exact)",
+    "shading": "kdcast.render's lighting: 'simple' (diffuse, both faces lit) or 'brdf' (diffuse "
+               "plus glossy highlights)",
     "shadows": "kdcast.render traces a shadow ray toward the light",
-    "smooth_normals": "kdcast.render interpolates the scene's vertex normals",
-    "shadow_offset": "where shadow rays start: 'scaled' (off the surface by the hit's magnitude, "
-                     "then 1e-3 along L) or 'fixed' (the course's hit point + 1e-3 along L)",
-    "width": "image width in pixels (a required argument of kdcast.render)",
-    "height": "image height in pixels (a required argument of kdcast.render)",
-    "resolution_scale": "a preset renders at this fraction of the width and height, then "
-                        "kdcast.upscale()s to the full size",
+    "smooth_normals": "shade with the vertex normals blended across each triangle (smooth) "
+                      "instead of each face's own normal (flat)",
+    "shadow_offset": "where shadow rays start: 'scaled' (off the surface by an amount that grows "
+                     "with its distance from the origin: no speckled shadows in large scenes) or "
+                     "'fixed' (a small constant step toward the light)",
+    "width": "image width in pixels",
+    "height": "image height in pixels",
+    "resolution_scale": "render at this fraction of the width and height, then enlarge to the "
+                        "full size: lower is faster and blockier",
 }
 
 _AUTOMATIC = {
