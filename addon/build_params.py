@@ -73,16 +73,33 @@ def preset_settings(kdcast, name):
 # ----------------------------------------------------------------------------------------------
 # kdcast.DEFAULTS -> property arguments
 
-def number_options(kdcast, name, default=None):
+def number_options(kdcast, name, default=None, precision=None):
     """{'default', 'min', 'max'} of the property for kdcast.DEFAULTS[name]: its range is exactly
     the one kdcast accepts. ``default`` stands in where kdcast's is None (automatic, required).
+    A float shown with ``precision`` decimals cannot show a positive minimum below 10^-precision
+    (kdcast's "greater than 0" is 1e-45, which the panel would show as 0.00): its minimum is
+    raised to the smallest value the panel shows as what it is, still one kdcast accepts.
     Without the native module only ``default`` is known (the panel then shows why)."""
     if kdcast is None:
         return {} if default is None else dict(default=default)
     setting = kdcast.DEFAULTS[name]
+    minimum = setting.minimum
+    if precision is not None:
+        minimum = max(minimum, 10.0 ** -precision)
     options = dict(default=setting.default if setting.default is not None else default,
-                   min=setting.minimum, max=setting.maximum)
+                   min=minimum, max=setting.maximum)
+    if precision is not None:
+        options["precision"] = precision
     return {key: value for key, value in options.items() if value is not None}
+
+
+def description_of(kdcast, name):
+    """The tooltip of the setting for kdcast.DEFAULTS[name]: its doc, sentence-cased (one text
+    for the Python API and the panel). Empty without the native module."""
+    if kdcast is None:
+        return ""
+    doc = kdcast.DEFAULTS[name].doc
+    return doc[:1].upper() + doc[1:]
 
 
 def fixed_start(kdcast, name):

@@ -1,7 +1,7 @@
 """Ray-cast preview: a RenderJob of the scene's settings, and its image shown in "kdcast Preview".
 Used by operators/preview.py (which runs the job now, or on a worker thread with progress)."""
 
-from . import camera, native, render_job, scene_tree, session
+from . import camera, native, render_job, readable, scene_tree, session, tone_curve
 from .preview_image import show_in_image_editors, write_preview
 from .tree_build import brute_force
 
@@ -10,7 +10,7 @@ def prepare_job(context, allow_viewport):
     """Everything the preview's kdcast.render needs, gathered here on the main thread."""
     kdcast = native.require("render")
     settings = context.scene.kdcast
-    frame = render_job.frame_of(kdcast, settings)
+    frame = render_job.frame_of(kdcast, settings, context.scene.render)
     view = camera.choose_view(context, settings.view, frame.render_width, frame.render_height,
                               allow_viewport)
     state = scene_tree.current(context, smooth_normals=settings.smooth_normals)
@@ -20,9 +20,9 @@ def prepare_job(context, allow_viewport):
 
 def finish(context, job, image, seconds):
     """Show the rendered image and record its timing; the Info line to report."""
-    preview = write_preview(image)
+    preview = write_preview(tone_curve.apply(image, job.tone))
     show_in_image_editors(context.window_manager, preview)
     fps = render_job.record(session.state(), job, seconds)
-    return "kdcast preview: {} pixels in {:.4f} s ({:.1f} FPS, {}) from {}".format(
-        job.pixels, seconds, fps, "kd-tree" if job.accelerator_name == "KDTREE" else "linear list",
-        job.view.source)
+    return "kdcast preview: {} pixels in {} ({}, {}) from {}".format(
+        readable.count(job.pixels), readable.duration(seconds), readable.rate(fps),
+        "kd-tree" if job.accelerator_name == "KDTREE" else "every triangle", job.view.source)

@@ -64,7 +64,8 @@ def read_pixels(image):
 
 
 def show_in_image_editors(window_manager, image):
-    """Show ``image`` in the open Image Editors (pinned editors keep their image); count them."""
+    """Show ``image`` in the open Image Editors (pinned editors keep their image); count them.
+    An editor that cannot show all of it at its zoom zooms out until it can (View All)."""
     shown = 0
     for window in window_manager.windows:
         screen = window.screen
@@ -77,6 +78,27 @@ def show_in_image_editors(window_manager, image):
             if getattr(space, "use_image_pin", False) and space.image is not image:
                 continue
             space.image = image
+            _fit(window, area, image)
             area.tag_redraw()
             shown += 1
     return shown
+
+
+# {Image Editor area (as_pointer): (image name, size)} each editor was last fitted to.
+_fitted = {}
+
+
+def _fit(window, area, image):
+    """View All in ``area`` when it shows ``image`` for the first time or at a new size: 1:1
+    where the image fits, else the largest power-of-two zoom that shows all of it. (The
+    editor's own zoom reading lags until it redraws, so the size decides, not the zoom.)
+    A re-render at the same size keeps the zoom and pan the user chose."""
+    region = next((r for r in area.regions if r.type == "WINDOW"), None)
+    if region is None or not hasattr(bpy.context, "temp_override"):  # temp_override: 3.2+
+        return
+    shown = (image.name, tuple(image.size))
+    if _fitted.get(area.as_pointer()) == shown:
+        return
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        bpy.ops.image.view_all(fit_view=False)
+    _fitted[area.as_pointer()] = shown

@@ -9,9 +9,9 @@ import bpy
 from bpy.props import (BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty,
                        StringProperty)
 
-from . import build_params, collisions, native
+from . import build_params, collisions, native, tone_curve
 from .build_params import AUTO, FIXED, choice_items, default_of, fixed_start, number_options
-from .render_job import SHADING
+from .render_job import CUSTOM_SIZE, SCENE_SIZE, SHADING
 
 # The defaults and ranges come from the native module; without it (not built, another Python)
 # the settings register bare and the panel shows only why kdcast cannot load.
@@ -57,9 +57,21 @@ def _threads_changed(settings, context):
         settings.threads_mode = FIXED
 
 
+def _resolution_changed(settings, context):
+    """A width or height typed in (or set by a script) is a custom size."""
+    if settings.resolution_mode != CUSTOM_SIZE:
+        settings.resolution_mode = CUSTOM_SIZE
+
+
 # Box depths are tree levels; a region is at most a whole image (0: the whole frame).
 _DEPTHS = {k: v for k, v in number_options(_kdcast, "max_depth").items() if k != "default"}
 _REGION_SIZE = dict(number_options(_kdcast, "width"), default=0, min=0)
+# Nobody keyframes these settings: no animation dot beside them in the panel.
+_STILL = dict(options=set())
+
+
+def _doc(name):
+    return build_params.description_of(_kdcast, name)
 
 
 def _mode_items(automatic, description):
@@ -67,138 +79,165 @@ def _mode_items(automatic, description):
 
 
 _INTERSECTOR_TEXTS = {
-    "watertight": ("Watertight", "Woop, Benthin & Wald 2013 in float32: no leaks through shared "
-                                 "edges"),
-    "fast": ("Fast", "Moller-Trumbore in float32: faster, may leak through shared edges"),
-    "float64": ("Float64", "The watertight test in double precision"),
+    "watertight": ("Watertight", "No ray slips through an edge two triangles share"),
+    "fast": ("Fast", "A single-ray test that can let a ray through exactly at a shared edge"),
+    "float64": ("Float64", "Watertight in double precision: the slowest and most exact"),
 }
 _SHADOW_OFFSET_TEXTS = {
-    "scaled": ("Scaled", "Off the surface by the hit's magnitude, then 1e-3 along the light: no "
-                         "acne far from the origin"),
-    "fixed": ("Fixed", "The course's hit point + 1e-3 along the light"),
+    "scaled": ("Scaled Offset", "Start shadow rays further off surfaces far from the origin: no "
+                         "speckled shadows in large scenes"),
+    "fixed": ("Fixed Offset", "Start shadow rays a small constant step toward the light (can speckle "
+                       "surfaces far from the origin)"),
 }
 _SHADING_TEXTS = {
-    "simple": ("Simple", "(0.5 + |N.L|) Kd, both faces lit"),
-    "shadows": ("Shadows", "Simple lighting with a shadow ray toward the light"),
-    "brdf": ("BRDF", "Diffuse plus microfacet specular (Kd, Ks, shininess)"),
+    "simple": ("Simple", "Diffuse light, both sides of every face lit: the quickest"),
+    "shadows": ("Shadows", "Simple lighting plus shadows cast toward the light"),
+    "brdf": ("BRDF", "Diffuse plus glossy highlights from the material's specular settings"),
 }
 
 
 class KDCAST_PG_settings(bpy.types.PropertyGroup):
     # Speed versus accuracy: a preset writes the build and preview settings below.
     preset: EnumProperty(
-        name="Preset", description="Speed versus accuracy of the build and the preview "
-                                   "(chosen from kdcast's measured trade; see docs/tradeoff.md)",
-        items=(("DRAFT", "Draft", "Fastest: no perfect splits, K_T 40, Moller-Trumbore, "
-                                  "half resolution upscaled"),
-               ("BALANCED", "Balanced", "The defaults: perfect splits, watertight float32 test, "
+        name="Preset", description="Speed versus accuracy of the build and the preview; editing "
+                                   "a setting a preset chooses makes it Custom",
+        items=(("DRAFT", "Draft", "Quickest: a coarser tree built in less time, and the "
+                                  "preview at half the width and height, enlarged"),
+               ("BALANCED", "Balanced", "The defaults: perfect splits, the watertight test, "
                                         "full resolution"),
-               ("EXACT", "Exact", "Watertight test in double precision: agrees with the float64 "
-                                  "reference on every tested ray"),
+               ("EXACT", "Exact", "Ray tests in double precision: the slowest, the most "
+                                  "exact"),
                ("CUSTOM", "Custom", "The settings as edited by hand")),
-        default="BALANCED", update=_preset_changed)
+        default="BALANCED", update=_preset_changed, **_STILL)
 
-    # Tree build (kdcast.KdTree parameters; defaults are Wald & Havran's).
+    # Tree build (kdcast.KdTree parameters).
     traversal_cost: FloatProperty(
-        name="Traversal Cost", description="K_T: SAH cost of stepping through one node",
-        soft_min=1.0, soft_max=100.0, update=_preset_setting_changed,
-        **number_options(_kdcast, "traversal_cost"))
+        name="Node Cost", description=_doc("traversal_cost"), soft_min=1.0, soft_max=100.0,
+        update=_preset_setting_changed, **_STILL,
+        **number_options(_kdcast, "traversal_cost", precision=3))
     intersection_cost: FloatProperty(
-        name="Intersection Cost", description="K_I: SAH cost of one ray-triangle test",
-        soft_min=1.0, soft_max=100.0, update=_preset_setting_changed,
-        **number_options(_kdcast, "intersection_cost"))
+        name="Triangle Cost", description=_doc("intersection_cost"), soft_min=1.0,
+        soft_max=100.0, update=_preset_setting_changed, **_STILL,
+        **number_options(_kdcast, "intersection_cost", precision=3))
     empty_bonus: FloatProperty(
-        name="Empty Bonus", description="Lambda: cost factor when a split leaves one side empty",
-        update=_preset_setting_changed, **number_options(_kdcast, "empty_bonus"))
+        name="Empty Bonus", description=_doc("empty_bonus"), subtype="FACTOR",
+        update=_preset_setting_changed, **_STILL,
+        **number_options(_kdcast, "empty_bonus", precision=3))
     max_depth_mode: EnumProperty(
         name="Max Depth", description="How deep the tree may grow",
-        items=_mode_items("Automatic", "round(8 + 1.3 log2 N) for N triangles"),
-        default=AUTO, update=_preset_setting_changed)
+        items=_mode_items("Automatic", "Deeper for scenes with more triangles"),
+        default=AUTO, update=_preset_setting_changed, **_STILL)
     max_depth: IntProperty(
-        name="Depth", description="Deepest tree level (Max Depth: Fixed; 0 makes the root a "
-                                  "leaf). Setting it switches Max Depth to Fixed",
-        update=_max_depth_changed,
+        name="Depth", description=_doc("max_depth").rstrip(".") + ". Setting it switches Max "
+                                                                  "Depth to Fixed",
+        update=_max_depth_changed, **_STILL,
         **number_options(_kdcast, "max_depth", default=fixed_start(_kdcast, "max_depth")))
     clip: BoolProperty(
-        name="Perfect Splits", description="Clip triangles to each node's box before splitting",
-        default=default_of(_kdcast, "clip", True), update=_preset_setting_changed)
+        name="Perfect Splits", description=_doc("clip"),
+        default=default_of(_kdcast, "clip", True), update=_preset_setting_changed, **_STILL)
     leaf_size: IntProperty(
-        name="Leaf Size", description="Nodes with at most this many triangles become leaves "
-                                      "without a sweep; 0 = the SAH decides every leaf",
-        soft_max=1024, update=_preset_setting_changed, **number_options(_kdcast, "leaf_size"))
+        name="Leaf Size", description=_doc("leaf_size"), soft_max=1024,
+        update=_preset_setting_changed, **_STILL, **number_options(_kdcast, "leaf_size"))
     threads_mode: EnumProperty(
-        name="Threads", description="Worker threads for build, render and queries",
-        items=_mode_items("All Cores", "Every core of this machine"), default=AUTO)
+        name="Threads", description="Worker threads for the build, the preview and the queries",
+        items=_mode_items("All Cores", "Every core of this machine"), default=AUTO, **_STILL)
     threads: IntProperty(
-        name="Count", description="Worker threads (Threads: Fixed). Setting it switches Threads "
-                                  "to Fixed",
-        soft_max=256, update=_threads_changed,
+        name="Count", description=_doc("threads") + ". Setting it switches Threads to Fixed",
+        soft_max=256, update=_threads_changed, **_STILL,
         **number_options(_kdcast, "threads", default=fixed_start(_kdcast, "threads")))
 
     # Preview render.
     shading: EnumProperty(
-        name="Shading", description="Lighting model of the ray-cast preview",
+        name="Shading", description="Lighting of the preview",
         items=tuple((name.upper(), *_SHADING_TEXTS[name]) for name in SHADING),
-        default="SIMPLE")
+        default="SIMPLE", **_STILL)
     smooth_normals: BoolProperty(
-        name="Smooth Normals", description="Interpolate vertex normals across each triangle",
-        default=default_of(_kdcast, "smooth_normals", False))
-    resolution_x: IntProperty(name="Width", description="Preview width in pixels",
-                              soft_max=16384, subtype="PIXEL",
-                              **number_options(_kdcast, "width", default=640))
-    resolution_y: IntProperty(name="Height", description="Preview height in pixels",
-                              soft_max=16384, subtype="PIXEL",
-                              **number_options(_kdcast, "height", default=480))
+        name="Smooth Normals", description=_doc("smooth_normals"),
+        default=default_of(_kdcast, "smooth_normals", False), **_STILL)
+    resolution_mode: EnumProperty(
+        name="Size", description="The preview's size in pixels",
+        items=((SCENE_SIZE, "Scene Output", "The scene's output size (Output Properties > "
+                                            "Resolution X, Y and %): the camera frame's framing"),
+               (CUSTOM_SIZE, "Custom", "The width and height below")),
+        default=SCENE_SIZE, **_STILL)
+    resolution_x: IntProperty(
+        name="Width", description=_doc("width") + ". Setting it switches Size to Custom",
+        soft_max=16384, subtype="PIXEL", update=_resolution_changed, **_STILL,
+        **number_options(_kdcast, "width", default=640))
+    resolution_y: IntProperty(
+        name="Height", description=_doc("height") + ". Setting it switches Size to Custom",
+        soft_max=16384, subtype="PIXEL", update=_resolution_changed, **_STILL,
+        **number_options(_kdcast, "height", default=480))
     region_size: IntProperty(
-        name="Region", description="Render only the centred square of this size; 0 = full frame "
-                                   "(the course rendered the centre 201 x 201 pixels)",
-        soft_max=16384, subtype="PIXEL", **_REGION_SIZE)
+        name="Region", description="Render only a centred square of this many pixels, for a "
+                                   "quick look at the middle of the frame; 0 renders it all",
+        soft_max=16384, subtype="PIXEL", **_STILL, **_REGION_SIZE)
     resolution_scale: FloatProperty(
-        name="Resolution Scale", description="Render at this fraction of the width and height, "
-                                             "then upscale (nearest pixel) to the full size",
-        soft_min=0.05, subtype="FACTOR", update=_preset_setting_changed,
-        **number_options(_kdcast, "resolution_scale"))
+        name="Scale", description=_doc("resolution_scale"), soft_min=0.05, subtype="FACTOR",
+        update=_preset_setting_changed, **_STILL,
+        **number_options(_kdcast, "resolution_scale", precision=2))
     intersector: EnumProperty(
-        name="Intersector", description="The ray-triangle test of every preview ray",
+        name="Ray Test", description=_doc("intersector").split(":")[0].capitalize() + " of "
+                                     "every preview ray",
         items=choice_items(_kdcast, "intersector", _INTERSECTOR_TEXTS),
         default=default_of(_kdcast, "intersector", "watertight").upper(),
-        update=_preset_setting_changed)
+        update=_preset_setting_changed, **_STILL)
     shadow_offset: EnumProperty(
-        name="Shadow Offset", description="Where shadow rays start",
+        name="Shadows", description="Where shadow rays start",
         items=choice_items(_kdcast, "shadow_offset", _SHADOW_OFFSET_TEXTS),
         default=default_of(_kdcast, "shadow_offset", "scaled").upper(),
-        update=_preset_setting_changed)
+        update=_preset_setting_changed, **_STILL)
     accelerator: EnumProperty(
-        name="Accelerator", description="What the preview's rays are traced through",
-        items=(("KDTREE", "Kd-tree", "The SAH kd-tree"),
-               ("BRUTE", "None (linear list)", "Every triangle tested by every ray")),
-        default="KDTREE")
+        name="Trace With", description="What the preview's rays are traced through: the kd-tree, "
+                                       "or every triangle for every ray to compare against",
+        items=(("KDTREE", "Kd-tree", "The kd-tree: fast"),
+               ("BRUTE", "Every Triangle", "No tree: every triangle tested by every ray, very "
+                                           "slow on large scenes (the reference to compare "
+                                           "the kd-tree's speed with)")),
+        default="KDTREE", **_STILL)
     view: EnumProperty(
         name="View", description="Where the preview looks from",
         items=(("AUTO", "Auto", "The 3D view the button was pressed in, else the active camera"),
                ("CAMERA", "Active Camera", "The scene's active camera"),
                ("VIEWPORT", "3D View", "The current 3D Viewport's view")),
-        default="AUTO")
+        default="AUTO", **_STILL)
+    tone: EnumProperty(
+        name="Highlights", description="How colours brighter than white are shown",
+        items=((tone_curve.SOFT, "Soft", "Bright colours roll off gently toward white, so "
+                                         "lit surfaces keep their shading"),
+               (tone_curve.CLIP, "Clip", "Colours as rendered, anything brighter than white cut "
+                                         "to white (what kdcast_run.py's preview.png shows)")),
+        default=tone_curve.SOFT, **_STILL)
+    confirm_seconds: FloatProperty(
+        name="Ask Over", description="Before a preview predicted to take longer than this, say "
+                                     "how long and ask first (0: never ask)",
+        default=10.0, min=0.0, soft_max=600.0, unit="TIME_ABSOLUTE", **_STILL)
 
     # Bounding boxes.
-    box_min_depth: IntProperty(name="Min Depth", description="Shallowest tree level drawn",
-                               **_DEPTHS, default=0)
-    box_max_depth: IntProperty(name="Max Depth", description="Deepest tree level drawn",
-                               **_DEPTHS, default=_DEPTHS.get("max", 0))
-    boxes_leaves_only: BoolProperty(name="Leaves Only", description="Draw only leaf boxes",
-                                    default=False)
+    box_min_depth: IntProperty(name="Depth From", description="Shallowest tree level drawn",
+                               **_DEPTHS, default=0, **_STILL)
+    box_max_depth: IntProperty(name="To", description="Deepest tree level drawn",
+                               **_DEPTHS, default=_DEPTHS.get("max", 0), **_STILL)
+    boxes_leaves_only: BoolProperty(name="Leaves Only", description="Draw only the boxes of "
+                                                                    "leaves (nodes that hold "
+                                                                    "triangles)",
+                                    default=False, **_STILL)
 
     # Collision detection.
     collision_live: BoolProperty(
-        name="Live", description="Re-run collision detection whenever the active object changes",
-        default=False, update=_live_collision_changed)
+        name="Live", description="Detect collisions again whenever the active object moves or "
+                                 "changes",
+        default=False, update=_live_collision_changed, **_STILL)
 
     # Report.
-    report_json_path: StringProperty(name="JSON", subtype="FILE_PATH",
-                                     description="Also write the report here as JSON (optional)")
+    report_json_path: StringProperty(
+        name="JSON", subtype="FILE_PATH", description="Also write the report here as JSON, "
+                                                      "into a folder that exists (optional)",
+        **_STILL)
     report_markdown_path: StringProperty(
         name="Markdown", subtype="FILE_PATH",
-        description="Also write the report here as Markdown (optional)")
+        description="Also write the report here as Markdown, into a folder that exists "
+                    "(optional)", **_STILL)
 
 
 CLASSES = (KDCAST_PG_settings,)

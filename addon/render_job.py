@@ -5,6 +5,7 @@ on a worker thread. The Shading setting's items and what each asks of kdcast.ren
 once; Frame says what a preview renders and how many rays it casts (headless scripts ask it too).
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,9 +44,39 @@ class Frame:
         return (x1 - x0) * (y1 - y0)
 
 
-def frame_of(kdcast, settings):
-    """The Frame the settings ask for (resolution, resolution scale, region size)."""
-    width, height, scale = settings.resolution_x, settings.resolution_y, settings.resolution_scale
+# kdcast.render hands 16 x 16 pixel tiles to its threads (as headless.RENDER_TILE says): a probe
+# of two tiles per thread runs as parallel as the full frame.
+PROBE_TILE = 16
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """How long a render should take, extrapolated from a probe of its centre."""
+    seconds: float        # the whole render
+    probe_pixels: int
+    probe_seconds: float
+
+
+# The Size setting: the scene's output size (what the camera frame shows) or the settings' own.
+SCENE_SIZE, CUSTOM_SIZE = "SCENE", "CUSTOM"
+
+
+def output_size(settings, render=None):
+    """(width, height) of the preview: the scene's output size (``render`` is scene.render:
+    resolution_x/y at resolution_percentage, as Blender's own render sizes it) when the Size
+    setting says Scene Output and a scene is given, else the settings' width and height."""
+    if render is None or settings.resolution_mode != SCENE_SIZE:
+        return settings.resolution_x, settings.resolution_y
+    percentage = render.resolution_percentage / 100.0
+    return (max(1, int(render.resolution_x * percentage)),
+            max(1, int(render.resolution_y * percentage)))
+
+
+def frame_of(kdcast, settings, render=None):
+    """The Frame the settings ask for (size, resolution scale, region size); ``render``
+    (scene.render) gives the size when the Size setting follows the scene (output_size)."""
+    width, height = output_size(settings, render)
+    scale = settings.resolution_scale
     render_width, render_height = kdcast.scaled_size(width, height, scale)
     region = camera.centred_region(render_width, render_height,
                                    int(round(settings.region_size * scale)))
@@ -66,6 +97,7 @@ class RenderJob:
     threads: "int | None"
     intersector: str = "WATERTIGHT"
     shadow_offset: str = "SCALED"
+    tone: str = "CLIP"     # the Highlights setting (tone_curve): how the image shows it
 
     @property
     def pixels(self):
@@ -82,6 +114,33 @@ class RenderJob:
             shadow_offset=self.shadow_offset.lower(), **SHADING[shading_name(self.shading)])
         return self.kdcast.upscale(image, frame.width, frame.height), seconds
 
+    def predict(self, thread_count):
+        """A Prediction of this render's seconds from a probe of a centred square of about two
+        tiles per thread (``thread_count``: the threads the render runs); None when the frame
+        is hardly larger than the probe (the render is then about as quick as the probe).
+
+        A linear-list ray costs the same wherever it goes, so its prediction is close; a
+        kd-tree's centre is usually its busiest part, so its prediction errs long.
+        """
+        frame = self.frame
+        side = PROBE_TILE * math.ceil(math.sqrt(2 * max(1, thread_count)))
+        if frame.region is not None:
+            x0, y0, x1, y1 = frame.region
+            side = min(side, x1 - x0, y1 - y0)
+        probe = camera.centred_region(frame.render_width, frame.render_height, side)
+        if probe is None:
+            return None
+        probe_pixels = (probe[2] - probe[0]) * (probe[3] - probe[1])
+        if 4 * probe_pixels > frame.pixels:
+            return None
+        _, seconds = self.kdcast.render(
+            self.scene, self.accelerator, self.view.view_inverse, self.view.projection_inverse,
+            frame.render_width, frame.render_height, self.light,
+            smooth_normals=self.smooth_normals, region=probe, threads=self.threads,
+            intersector=self.intersector.lower(), shadow_offset=self.shadow_offset.lower(),
+            **SHADING[shading_name(self.shading)])
+        return Prediction(seconds * frame.pixels / probe_pixels, probe_pixels, seconds)
+
 
 def prepare(kdcast, settings, frame, view, state, accelerator):
     """The RenderJob of the settings over the session ``state``'s arrays and ``accelerator``."""
@@ -91,7 +150,8 @@ def prepare(kdcast, settings, frame, view, state, accelerator):
         accelerator_name=settings.accelerator, view=view, frame=frame,
         light=camera.light_position(arrays.lights, view), shading=settings.shading,
         smooth_normals=settings.smooth_normals, threads=build_params.threads(settings),
-        intersector=settings.intersector, shadow_offset=settings.shadow_offset)
+        intersector=settings.intersector, shadow_offset=settings.shadow_offset,
+        tone=settings.tone)
 
 
 def record(state, job, seconds):

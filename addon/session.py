@@ -34,6 +34,7 @@ class SessionState:
     last_pick: "dict | None" = None
     last_collision: "dict | None" = None
     render_progress: "float | None" = None   # 0..1 while a modal preview runs
+    predicted_seconds: "float | None" = None  # a slow preview's prediction, asked about first
 
     def clear_render(self):
         self.fps_kdtree = self.fps_brute = None

@@ -1,25 +1,51 @@
-"""Panels: 3D Viewport > Sidebar > "Kd-tree"."""
+"""Panels: 3D Viewport > Sidebar > "Kd-tree".
+
+One layout style throughout, Blender's own: every setting in a ``use_property_split`` column
+(label on the left, value on the right, no animation decorators: nothing here is animated),
+labels short enough for the sidebar's default width, groups of settings in sub-panels, and each
+button below the settings it uses. Results are text below the button, with counts and times
+written by readable (the Info line writes them the same way).
+"""
 
 import textwrap
 
 import bpy
 
-from . import collisions, native, session
+from . import collisions, native, readable, render_job, session
 from .build_params import FIXED
+from .render_job import CUSTOM_SIZE
+
+# Roughly the width of one character of the interface font at UI scale 1, and the margins a
+# sidebar panel leaves around its text: how many characters a label line can hold.
+_CHARACTER_PIXELS = 6.5
+_PANEL_MARGINS = 40
 
 
-def _wrapped(layout, text, icon="NONE", width=42):
-    for i, line in enumerate(textwrap.wrap(text, width) or [""]):
-        layout.label(text=line, icon=icon if i == 0 else "BLANK1")
+def _line_length(context):
+    region = getattr(context, "region", None)
+    if region is None or region.type != "UI":
+        return 36
+    scale = context.preferences.system.ui_scale
+    return max(16, int((region.width / scale - _PANEL_MARGINS) / _CHARACTER_PIXELS))
 
 
-def _fmt(value, spec="{:.3g}"):
-    return "—" if value is None else spec.format(value)
+def _wrapped(layout, context, text, icon="NONE"):
+    """``text`` as labels, wrapped to the sidebar's width so no line is cut."""
+    column = layout.column(align=True)
+    for i, line in enumerate(textwrap.wrap(text, _line_length(context)) or [""]):
+        column.label(text=line, icon=icon if i == 0 else "BLANK1")
+
+
+def _settings_column(layout):
+    column = layout.column()
+    column.use_property_split = True
+    column.use_property_decorate = False
+    return column
 
 
 def _mode_and_number(layout, settings, mode, number):
-    """A mode (Automatic / Fixed) and the number it uses when Fixed."""
-    layout.prop(settings, mode, expand=True)
+    """A mode (Automatic / Fixed) and, greyed out unless Fixed, the number it uses."""
+    layout.prop(settings, mode)
     row = layout.row()
     row.active = getattr(settings, mode) == FIXED
     row.prop(settings, number)
@@ -40,21 +66,23 @@ class KDCAST_PT_main(_KdtreePanel, bpy.types.Panel):
         settings = context.scene.kdcast
         problem = native.error()
         if problem:
-            box = layout.box()
-            _wrapped(box, problem, icon="ERROR")
+            _wrapped(layout.box(), context, problem, icon="ERROR")
             return
-        layout.prop(settings, "preset")
+        column = _settings_column(layout)
+        column.prop(settings, "preset")
+        _mode_and_number(column, settings, "threads_mode", "threads")
         layout.operator("kdcast.build_tree", icon="OUTLINER_DATA_LATTICE")
         stats = session.state().stats
         if stats:
-            col = layout.column(align=True)
-            col.label(text="{} triangles".format(stats.get("triangles")))
-            col.label(text="{} nodes, {} leaves".format(stats.get("nodes"), stats.get("leaves")))
-            col.label(text="Depth {} – {}".format(stats.get("min_depth"), stats.get("max_depth")))
-            col.label(text="Built in {} s".format(_fmt(stats.get("build_seconds"))))
+            column = layout.column(align=True)
+            column.label(text="{} triangles".format(readable.count(stats.get("triangles"))))
+            column.label(text="{} nodes, {} leaves".format(readable.count(stats.get("nodes")),
+                                                           readable.count(stats.get("leaves"))))
+            column.label(text="Depth {} – {}".format(stats.get("min_depth"),
+                                                     stats.get("max_depth")))
+            column.label(text="Built in {}".format(readable.duration(stats.get("build_seconds"))))
         else:
             layout.label(text="No tree built yet", icon="INFO")
-        _mode_and_number(layout, settings, "threads_mode", "threads")
 
 
 class _NeedsNative(_KdtreePanel):
@@ -71,17 +99,19 @@ class KDCAST_PT_build_settings(_NeedsNative, bpy.types.Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
         settings = context.scene.kdcast
-        for name in ("traversal_cost", "intersection_cost", "empty_bonus"):
-            layout.prop(settings, name)
-        _mode_and_number(layout, settings, "max_depth_mode", "max_depth")
-        for name in ("clip", "leaf_size"):
-            layout.prop(settings, name)
+        column = _settings_column(self.layout)
+        costs = column.column(align=True)  # "Node Cost / Triangle / Empty", as "Location X / Y"
+        costs.prop(settings, "traversal_cost")
+        costs.prop(settings, "intersection_cost", text="Triangle")
+        costs.prop(settings, "empty_bonus", text="Empty")
+        _mode_and_number(column, settings, "max_depth_mode", "max_depth")
+        column.prop(settings, "leaf_size")
+        column.prop(settings, "clip")
 
 
 class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):
+    bl_idname = "KDCAST_PT_preview"
     bl_label = "Ray-cast Preview"
     bl_parent_id = "KDCAST_PT_main"
 
@@ -89,19 +119,21 @@ class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):
         layout = self.layout
         settings = context.scene.kdcast
         state = session.state()
-        col = layout.column()
-        col.use_property_split = True
-        col.prop(settings, "view")
-        col.prop(settings, "shading")
-        col.prop(settings, "smooth_normals")
-        sub = col.column(align=True)
-        sub.prop(settings, "resolution_x", text="Resolution X")
-        sub.prop(settings, "resolution_y", text="Y")
-        col.prop(settings, "resolution_scale")
-        col.prop(settings, "region_size")
-        col.prop(settings, "accelerator")
-        col.prop(settings, "intersector")
-        col.prop(settings, "shadow_offset")
+        column = _settings_column(layout)
+        column.prop(settings, "view")
+        column.prop(settings, "shading")
+        column.column(heading="Normals").prop(settings, "smooth_normals", text="Smooth")
+        column.prop(settings, "resolution_mode")
+        size = column.column(align=True)
+        if settings.resolution_mode == CUSTOM_SIZE:
+            size.prop(settings, "resolution_x")
+            size.prop(settings, "resolution_y")
+        else:
+            width, height = render_job.output_size(settings, context.scene.render)
+            size.label(text="{} × {} px".format(readable.count(width), readable.count(height)))
+        column.prop(settings, "resolution_scale")
+        column.prop(settings, "region_size")
+        column.prop(settings, "tone")
         if state.render_progress is not None:
             if hasattr(layout, "progress"):  # Blender 4.0+
                 layout.progress(factor=state.render_progress, text="Rendering… (Esc cancels)")
@@ -110,11 +142,28 @@ class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):
                     100 * state.render_progress), icon="RENDER_ANIMATION")
         else:
             layout.operator("kdcast.render_preview", icon="RENDER_STILL")
+            if state.predicted_seconds is not None:
+                _wrapped(layout, context, "Predicted: about {}".format(
+                    readable.duration(state.predicted_seconds)), icon="TIME")
         if state.pixels:
-            col = layout.column(align=True)
-            col.label(text="{} pixels".format(state.pixels))
-            col.label(text="Kd-tree: {} FPS".format(_fmt(state.fps_kdtree)))
-            col.label(text="Linear list: {} FPS".format(_fmt(state.fps_brute)))
+            column = layout.column(align=True)
+            column.label(text="{} pixels".format(readable.count(state.pixels)))
+            if state.fps_kdtree is not None:
+                column.label(text="Kd-tree: {}".format(readable.rate(state.fps_kdtree)))
+            if state.fps_brute is not None:
+                column.label(text="Every triangle: {}".format(readable.rate(state.fps_brute)))
+
+
+class KDCAST_PT_preview_tracing(_NeedsNative, bpy.types.Panel):
+    bl_label = "Tracing"
+    bl_parent_id = "KDCAST_PT_preview"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        settings = context.scene.kdcast
+        column = _settings_column(self.layout)
+        for name in ("accelerator", "intersector", "shadow_offset", "confirm_seconds"):
+            column.prop(settings, name)
 
 
 class KDCAST_PT_boxes(_NeedsNative, bpy.types.Panel):
@@ -125,12 +174,13 @@ class KDCAST_PT_boxes(_NeedsNative, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         settings = context.scene.kdcast
+        column = _settings_column(layout)
+        depths = column.column(align=True)
+        depths.prop(settings, "box_min_depth")
+        depths.prop(settings, "box_max_depth")
+        column.prop(settings, "boxes_leaves_only")
         row = layout.row(align=True)
-        row.prop(settings, "box_min_depth")
-        row.prop(settings, "box_max_depth")
-        layout.prop(settings, "boxes_leaves_only")
-        row = layout.row(align=True)
-        row.operator("kdcast.show_boxes", icon="MESH_CUBE")
+        row.operator("kdcast.show_boxes", icon="MESH_CUBE", text="Show")
         row.operator("kdcast.clear_boxes", icon="X", text="Clear")
 
 
@@ -145,18 +195,19 @@ class KDCAST_PT_interact(_NeedsNative, bpy.types.Panel):
         layout.operator("kdcast.select_triangle", icon="EYEDROPPER")
         pick = state.last_pick
         if pick:
-            layout.label(text="{} · polygon {} · {:.4g}".format(
-                pick["instancer"] or pick["object"], pick["polygon"], pick["distance"]))
+            _wrapped(layout, context, "{} · polygon {} · {:.4g}".format(
+                pick["instancer"] or pick["object"], readable.count(pick["polygon"]),
+                pick["distance"]))
         row = layout.row(align=True)
-        row.operator("kdcast.detect_collisions", icon="MOD_PHYSICS")
+        row.operator("kdcast.detect_collisions", icon="MOD_PHYSICS", text="Detect")
         row.prop(settings, "collision_live", toggle=True, icon="PLAY")
         row.operator("kdcast.clear_collisions", icon="X", text="")
         hit = state.last_collision
         if hit:
             if hit.get("error"):
-                _wrapped(layout, hit["error"], icon="ERROR")
+                _wrapped(layout, context, hit["error"], icon="ERROR")
             else:
-                layout.label(text=collisions.summary(hit))
+                _wrapped(layout, context, collisions.summary(hit))
 
 
 class KDCAST_PT_report(_NeedsNative, bpy.types.Panel):
@@ -167,13 +218,14 @@ class KDCAST_PT_report(_NeedsNative, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         settings = context.scene.kdcast
-        layout.prop(settings, "report_json_path")
-        layout.prop(settings, "report_markdown_path")
+        column = _settings_column(layout)
+        column.prop(settings, "report_json_path")
+        column.prop(settings, "report_markdown_path")
         layout.operator("kdcast.write_report", icon="TEXT")
 
 
-CLASSES = (KDCAST_PT_main, KDCAST_PT_build_settings, KDCAST_PT_preview, KDCAST_PT_boxes,
-           KDCAST_PT_interact, KDCAST_PT_report)
+CLASSES = (KDCAST_PT_main, KDCAST_PT_build_settings, KDCAST_PT_preview,
+           KDCAST_PT_preview_tracing, KDCAST_PT_boxes, KDCAST_PT_interact, KDCAST_PT_report)
 
 
 def register():

@@ -125,6 +125,7 @@ def configure(scene, *, shading="simple", smooth=False, width=640, height=480, r
     settings.region_size = region_size
     addon_module("build_params").set_threads(settings, threads)
     settings.view = "CAMERA"
+    settings.tone = "CLIP"  # preview.png keeps the renderer's values (the course framework's)
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     return settings

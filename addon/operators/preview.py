@@ -2,23 +2,32 @@
 
 Headless (EXEC_DEFAULT, ``blender -b``) it renders synchronously. Invoked from the UI it renders
 on a worker thread (background.BackgroundJob; kdcast releases the GIL) while a modal handler shows
-the progress and lets Esc cancel.
+the progress and lets Esc cancel. Before a render predicted (RenderJob.predict) to take longer
+than the Ask Over setting, a dialog says how long and renders only on OK.
 """
 
 import bpy
+from bpy.props import BoolProperty, StringProperty
 
-from .. import preview, session
+from .. import build_params, preview, readable, session
 from ..background import BackgroundJob
 from .common import redraw_areas, reported
 
 
 class KDCAST_OT_render_preview(bpy.types.Operator):
-    """Ray-cast the scene through the kd-tree (or the linear list) into "kdcast Preview\""""
+    """Ray-cast the scene into the image "kdcast Preview" and time it"""
     bl_idname = "kdcast.render_preview"
     bl_label = "Ray-cast Preview"
     bl_options = {"REGISTER"}
 
+    # Set by invoke when it asked first: the dialog's OK runs execute, which then starts the
+    # render as invoke would have.
+    confirmed: BoolProperty(options={"HIDDEN", "SKIP_SAVE"})
+    question: StringProperty(options={"HIDDEN", "SKIP_SAVE"})  # the dialog's lines
+
     def execute(self, context):
+        if self.confirmed and not bpy.app.background and context.window is not None:
+            return reported(self, self._start, context)
         return reported(self, self._render_now, context)
 
     def invoke(self, context, event):
@@ -27,7 +36,36 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
         if session.state().render_progress is not None:
             self.report({"WARNING"}, "A kdcast preview is already rendering (Esc cancels it)")
             return {"CANCELLED"}
-        return reported(self, self._start, context)
+        return reported(self, self._ask_or_start, context)
+
+    # -- the prediction, and the dialog before a slow render ---------------------------------
+    def _ask_or_start(self, context):
+        limit = context.scene.kdcast.confirm_seconds
+        if limit > 0:
+            job = preview.prepare_job(context, allow_viewport=True)
+            threads = build_params.thread_total(job.kdcast, job.threads)
+            prediction = job.predict(threads)
+            if prediction is not None and prediction.seconds > limit:
+                session.state().predicted_seconds = prediction.seconds
+                redraw_areas(context, "VIEW_3D")
+                self.question = "\n".join((
+                    "This preview should take about {}.".format(
+                        readable.duration(prediction.seconds)),
+                    "({} pixels of its centre took {}; Esc cancels a render".format(
+                        readable.count(prediction.probe_pixels),
+                        readable.duration(prediction.probe_seconds)),
+                    "at any time. Ask Over under Tracing sets when to ask.)"))
+                self.confirmed = True
+                self.report({"INFO"}, "kdcast preview: about {} predicted".format(
+                    readable.duration(prediction.seconds)))
+                return context.window_manager.invoke_props_dialog(self, width=360)
+        return self._start(context)
+
+    def draw(self, context):
+        layout = self.layout
+        for i, line in enumerate(self.question.splitlines()):
+            layout.label(text=line, icon="TIME" if i == 0 else "BLANK1")
+        layout.label(text="Render it?", icon="BLANK1")
 
     # -- synchronous (scripts, blender -b) --------------------------------------------------
     def _render_now(self, context):
@@ -48,6 +86,7 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
         window_manager.progress_begin(0, 100)
         context.workspace.status_text_set("kdcast preview: rendering, Esc to cancel")
         session.state().render_progress = 0.0
+        session.state().predicted_seconds = None
         self._render.start()
         return {"RUNNING_MODAL"}
 

@@ -16,8 +16,8 @@ ADDON = os.path.join(REPO, "addon")
 PACKAGE = "kdcast_addon"
 
 # Modules of addon/ that must run without Blender.
-BPY_FREE = ("background", "build_params", "camera", "errors", "native", "render_job",
-            "scene_arrays", "tree_boxes", "tree_build")
+BPY_FREE = ("background", "build_params", "camera", "errors", "native", "readable",
+            "render_job", "scene_arrays", "tone_curve", "tree_boxes", "tree_build")
 
 
 def _install_package():

@@ -104,3 +104,21 @@ def test_choice_items_are_kdcasts_names(kdcast, name):
     items = build_params.choice_items(kdcast, name, texts)
     assert [item[0].lower() for item in items] == list(kdcast.DEFAULTS[name].choices)
     assert build_params.choice_items(None, name, texts) == items
+
+
+@pytest.mark.parametrize("name", ["traversal_cost", "intersection_cost", "empty_bonus",
+                                  "resolution_scale"])
+def test_a_shown_float_range_starts_at_a_value_the_panel_can_show(kdcast, name):
+    """kdcast's "greater than 0" (1e-45) would read 0.000 in a field of three decimals: the
+    minimum becomes the field's smallest visible step, still inside kdcast's range."""
+    options = build_params.number_options(kdcast, name, precision=3)
+    setting = kdcast.DEFAULTS[name]
+    assert options["min"] == max(setting.minimum, 1e-3) and options["precision"] == 3
+    assert setting.accepts(options["min"]) and setting.accepts(options["max"])
+    assert "{:.3f}".format(options["min"]) != "0.000"
+
+
+def test_tooltips_are_kdcasts_docs_sentence_cased(kdcast):
+    text = build_params.description_of(kdcast, "leaf_size")
+    assert text[0].isupper() and text[1:] == kdcast.DEFAULTS["leaf_size"].doc[1:]
+    assert build_params.description_of(None, "leaf_size") == ""

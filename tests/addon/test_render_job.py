@@ -29,7 +29,8 @@ def wall(size=1e4):
 def preview_settings(**changes):
     values = dict(resolution_x=40, resolution_y=30, resolution_scale=1.0, region_size=0,
                   accelerator="KDTREE", shading="SIMPLE", smooth_normals=False, threads_mode="AUTO",
-                  threads=1, intersector="WATERTIGHT", shadow_offset="SCALED")
+                  threads=1, intersector="WATERTIGHT", shadow_offset="SCALED",
+                  resolution_mode="CUSTOM", tone="CLIP")
     values.update(changes)
     return SimpleNamespace(**values)
 
@@ -120,3 +121,55 @@ def test_a_job_on_a_worker_thread_matches_and_cancels(kdcast):
     stopped.start()
     assert stopped.wait(timeout=60)
     assert stopped.was_cancelled() and stopped.result is None
+
+
+def scene_output(x, y, percentage):
+    return SimpleNamespace(resolution_x=x, resolution_y=y, resolution_percentage=percentage)
+
+
+@pytest.mark.parametrize("x, y, percentage, size", [
+    (1920, 1080, 100, (1920, 1080)), (1920, 1080, 25, (480, 270)), (1920, 1080, 50, (960, 540)),
+    (1001, 999, 33, (330, 329)), (4, 4, 1, (1, 1))])
+def test_the_scene_output_size_is_blenders_render_size(kdcast, x, y, percentage, size):
+    s = preview_settings(resolution_mode=render_job.SCENE_SIZE)
+    assert render_job.output_size(s, scene_output(x, y, percentage)) == size
+    frame = render_job.frame_of(kdcast, s, scene_output(x, y, percentage))
+    assert (frame.width, frame.height) == size
+
+
+def test_a_custom_size_ignores_the_scene(kdcast):
+    s = preview_settings(resolution_mode=render_job.CUSTOM_SIZE)
+    assert render_job.output_size(s, scene_output(1920, 1080, 100)) == (40, 30)
+    assert render_job.output_size(preview_settings(resolution_mode="SCENE")) == (40, 30)
+
+
+def test_prediction_scales_the_probe_to_the_frame(kdcast):
+    job = job_for(kdcast, preview_settings(resolution_x=640, resolution_y=480))
+    prediction = job.predict(thread_count=2)
+    assert prediction.probe_pixels == 32 * 32  # two 16 x 16 tiles per thread, rounded to a square
+    assert prediction.seconds == pytest.approx(prediction.probe_seconds * 640 * 480 / 1024)
+    assert prediction.seconds >= 0
+
+
+def test_no_prediction_for_a_frame_hardly_larger_than_the_probe(kdcast):
+    assert job_for(kdcast, preview_settings(resolution_x=40, resolution_y=30)).predict(2) is None
+    small_region = job_for(kdcast, preview_settings(resolution_x=640, resolution_y=480,
+                                                    region_size=20))
+    assert small_region.predict(2) is None
+
+
+def test_the_linear_list_prediction_is_close(kdcast):
+    """Every linear-list ray costs the same: the probe's extrapolation lands near the real time
+    (within a factor of 3 either way, on a loaded machine)."""
+    rng = np.random.default_rng(5)
+    vertices = rng.uniform(-1, 1, (6000, 3)).astype(np.float32)
+    vertices[:, 1] -= 5.0
+    triangles = np.arange(6000, dtype=np.int32).reshape(-1, 3)
+    base = job_for(kdcast, preview_settings())
+    job = render_job.RenderJob(
+        kdcast, kdcast.Scene(vertices, triangles), kdcast.BruteForce(vertices, triangles),
+        "BRUTE", base.view, render_job.Frame(256, 192, 256, 192, None), base.light, "SIMPLE",
+        False, 1)
+    prediction = job.predict(thread_count=1)
+    _, seconds = job.render()
+    assert seconds / 3 < prediction.seconds < 3 * seconds

@@ -57,6 +57,7 @@ def test_orthographic_camera_preview_sees_its_target(addon):
     cam.rotation_euler = (np.pi / 2, 0.0, 0.0)
     settings = bpy.context.scene.kdcast
     settings.resolution_x = settings.resolution_y = 16
+    settings.tone = "CLIP"  # the renderer's values as they are
     scenes.update()
     assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
     image = bpy.data.images["kdcast Preview"]

@@ -91,7 +91,7 @@ def test_draft_preview_is_half_resolution_upscaled(addon, kdcast):
     objects = scenes.the_scene()
     settings = bpy.context.scene.kdcast
     settings.resolution_x, settings.resolution_y = WIDTH, HEIGHT
-    settings.shading = "SHADOWS"
+    settings.shading, settings.tone = "SHADOWS", "CLIP"  # the renderer's values as they are
     settings.preset = "DRAFT"
     draft = kdcast.preset("draft")
     assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
@@ -107,7 +107,7 @@ def test_intersector_and_shadow_offset_reach_the_renderer(addon, kdcast):
     objects = scenes.the_scene()
     settings = bpy.context.scene.kdcast
     settings.resolution_x, settings.resolution_y = WIDTH, HEIGHT
-    settings.shading = "SHADOWS"
+    settings.shading, settings.tone = "SHADOWS", "CLIP"  # the renderer's values as they are
     settings.intersector, settings.shadow_offset = "FLOAT64", "FIXED"
     assert settings.preset == "CUSTOM"
     assert bpy.ops.kdcast.render_preview() == {"FINISHED"}

@@ -23,6 +23,7 @@ def render_scene(addon):
     objects = scenes.the_scene()
     settings = bpy.context.scene.kdcast
     settings.resolution_x, settings.resolution_y = WIDTH, HEIGHT
+    settings.tone = "CLIP"  # the renderer's values as they are (test_soft_highlights: the curve)
     return objects
 
 
@@ -218,3 +219,34 @@ def test_preview_shows_grey_64_through_blenders_display_transform(addon, render_
         np.testing.assert_array_equal(np.rint(corner * 255.0), 64.0)
     finally:
         bpy.data.images.remove(shown)
+
+
+def test_the_preview_follows_the_scene_output_size_by_default(addon):
+    require_feature(addon, "render")
+    scenes.the_scene()
+    render, settings = bpy.context.scene.render, bpy.context.scene.kdcast
+    render.resolution_x, render.resolution_y, render.resolution_percentage = 160, 90, 50
+    assert settings.resolution_mode == "SCENE"
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    assert tuple(bpy.data.images["kdcast Preview"].size) == (80, 45)
+    settings.resolution_x = 32  # a width typed in is a custom size
+    assert settings.resolution_mode == "CUSTOM"
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    assert tuple(bpy.data.images["kdcast Preview"].size) == (32, settings.resolution_y)
+
+
+def test_soft_highlights_keep_the_dark_values_and_never_clip_a_lit_face(addon, kdcast,
+                                                                        render_scene):
+    settings = bpy.context.scene.kdcast
+    settings.tone = "SOFT"
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    shown = preview_pixels()[..., :3]
+    rendered = direct_render(addon, kdcast, render_scene, shading="simple")
+    knee, level = addon.tone_curve.KNEE, 1.0 / 255.0
+    dark = rendered <= knee
+    np.testing.assert_allclose(shown[dark], displayed(rendered)[dark], atol=1e-6)
+    bright = (rendered > knee) & (rendered < 2.5)
+    assert bright.any(), "nothing in the scene is brighter than the knee"
+    assert (shown[bright] < 1.0).all() and (shown[bright] >= knee - level).all()
+    order = np.argsort(rendered[bright])  # brighter stays brighter
+    assert (np.diff(shown[bright][order]) >= -level).all()

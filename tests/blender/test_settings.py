@@ -18,11 +18,22 @@ def rna(name):
     return bpy.types.Scene.bl_rna.properties["kdcast"].fixed_type.properties[name]
 
 
+def shown_minimum(p, setting):
+    """kdcast's minimum, or for a float field the smallest value its decimals can show (kdcast's
+    "greater than 0", 1e-45, would read 0.000)."""
+    if p.type == "FLOAT":
+        return max(setting.minimum, 10.0 ** -p.precision)
+    return setting.minimum
+
+
 @pytest.mark.parametrize("prop", sorted(RANGES))
 def test_each_range_is_the_one_kdcast_accepts(kdcast, prop):
     setting = kdcast.DEFAULTS[RANGES[prop]]
     p = rna(prop)
-    assert np.float32(p.hard_min) == np.float32(setting.minimum), prop
+    assert np.float32(p.hard_min) == np.float32(shown_minimum(p, setting)), prop
+    assert setting.accepts(p.hard_min) and setting.accepts(p.hard_max), prop
+    if p.type == "FLOAT":  # the smallest value reads as what it is, never 0.000
+        assert float("{:.{}f}".format(p.hard_min, p.precision)) > 0, prop
     assert np.float32(p.hard_max) == np.float32(setting.maximum), prop
     if setting.default is not None:
         assert p.default == pytest.approx(setting.default)
@@ -37,7 +48,7 @@ def test_the_bounds_build_and_past_them_blender_stops(addon, kdcast, prop):
         setattr(settings, prop, bound)
         assert bpy.ops.kdcast.build_tree() == {"FINISHED"}, (prop, bound)
     setattr(settings, prop, type(setting.minimum)(-1))  # Blender clamps to the range
-    assert np.float32(getattr(settings, prop)) == np.float32(setting.minimum)
+    assert np.float32(getattr(settings, prop)) == np.float32(shown_minimum(rna(prop), setting))
 
 
 def test_the_old_zero_costs_cannot_be_set(addon):
@@ -83,6 +94,20 @@ def test_a_preset_makes_the_depth_automatic_again(addon):
     settings.preset = "BALANCED"
     assert settings.max_depth_mode == "AUTO" and settings.max_depth == 5
     assert addon.build_params.kdtree_arguments(settings)["max_depth"] is None
+
+
+def test_no_setting_is_animatable():
+    """Nobody keyframes a kd-tree setting: no animation dot beside any of them in the panel."""
+    group = bpy.types.Scene.bl_rna.properties["kdcast"].fixed_type
+    animatable = [p.identifier for p in group.properties
+                  if p.identifier not in {"rna_type", "name"} and p.is_animatable]
+    assert not animatable
+
+
+def test_tooltips_of_native_settings_are_kdcasts_docs(kdcast):
+    for prop, name in RANGES.items():
+        doc = kdcast.DEFAULTS[name].doc
+        assert rna(prop).description.lower().startswith(doc.lower()), prop
 
 
 def test_panel_draws_the_modes(addon):

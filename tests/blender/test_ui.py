@@ -54,7 +54,7 @@ def test_panels_draw_with_results(addon):
             "kdcast.clear_boxes", "kdcast.select_triangle", "kdcast.detect_collisions",
             "kdcast.write_report"} <= operators
     labels = " ".join(entry[1] for entry in log if entry[0] == "label")
-    assert "{} triangles".format(addon.session.state().stats["triangles"]) in labels
+    assert "{:,} triangles".format(addon.session.state().stats["triangles"]) in labels
 
 
 def test_missing_native_module_is_a_message_not_a_traceback(addon, monkeypatch):

@@ -9,7 +9,6 @@ settings' RNA, which is what Blender shows in the panel and its tooltips.
 import re
 
 import screen
-from issue13 import known
 from screen import Rect
 from waiting import wait_for
 
@@ -71,7 +70,6 @@ def test_label_check_tells_cut_rows_from_whole_ones_on_blenders_own_tabs(window,
         sidebar.open()
 
 
-@known(7, "labels are cut at the default sidebar width (\"Resoluti…\", \"Min De\", the summary)")
 def test_no_label_is_cut_at_the_default_sidebar_width(window, sidebar, shot):
     with_results(window, sidebar)
     cut, image = cut_rows(window, sidebar, shot, "kdtree-tab")
@@ -96,7 +94,6 @@ DEVELOPER_WORDS = re.compile(r"README|log2|round\(|\^|\bLambda\b|\bK_[TI]\b|\bSA
                              r"Woop|Benthin|Moller|Möller|Trumbore|course", re.IGNORECASE)
 
 
-@known(9, "tooltips read like notes to a developer (papers, formulas, \"see the README\")")
 def test_tooltips_say_what_a_setting_does_for_the_user(window, sidebar):
     texts = []
     for prop in window.call("setting_properties"):
@@ -108,7 +105,6 @@ def test_tooltips_say_what_a_setting_does_for_the_user(window, sidebar):
     assert not notes, "tooltips with papers, formulas or pointers to the README: {}".format(notes)
 
 
-@known(9, "the Draft tooltip says Moller-Trumbore, but Draft leaves Intersector at Watertight")
 def test_preset_tooltips_match_what_the_presets_set(window, sidebar):
     items = {item: description for item, _, description in
              settings_by_name(window)["preset"]["items"]}
@@ -129,7 +125,6 @@ def panel_labels(window):
     return [item["text"] for item in window.call("panel_items") if item["kind"] == "label"]
 
 
-@known(10, "counts have no thousands separators (\"1322823 nodes\", \"8294400 pixels\")")
 def test_counts_have_thousands_separators(window, sidebar):
     window.call("reset_scene", "goal", goal=1000)  # 1,210 triangles
     window.call("settings", resolution_x=64, resolution_y=48)
@@ -141,7 +136,6 @@ def test_counts_have_thousands_separators(window, sidebar):
     assert not bare, "numbers without thousands separators: {}".format(bare)
 
 
-@known(10, "build time has two formats (\"Built in 0.000154 s\" / \"built in 0.000 s\")")
 def test_build_time_reads_the_same_in_the_panel_and_the_info_line(window, sidebar):
     window.call("reset_scene", "the_scene")
     mark = window.log_mark()
@@ -154,7 +148,6 @@ def test_build_time_reads_the_same_in_the_panel_and_the_info_line(window, sideba
     assert panel[0] == info[0], "panel: {!r}, Info line: {!r}".format(panel[0], info[0])
 
 
-@known(10, "\"Linear list: — FPS\" shows where no linear-list render exists")
 def test_no_linear_list_row_without_a_linear_list_render(window, sidebar):
     window.call("reset_scene", "the_scene")
     window.call("settings", resolution_x=64, resolution_y=48)
@@ -163,7 +156,6 @@ def test_no_linear_list_row_without_a_linear_list_render(window, sidebar):
     assert not rows, "shown without a linear-list render: {}".format(rows)
 
 
-@known(11, "the panel mixes layout styles (split rows, inline rows, left labels)")
 def test_every_setting_is_drawn_with_property_split(window, sidebar):
     window.call("reset_scene", "the_scene")
     props = [item for item in window.call("panel_items") if item["kind"] == "prop"
@@ -172,14 +164,12 @@ def test_every_setting_is_drawn_with_property_split(window, sidebar):
     assert not unsplit, "settings drawn without use_property_split: {}".format(unsplit)
 
 
-@known(11, "keyframe dots sit on settings nobody animates (Accelerator, Intersector)")
 def test_settings_show_no_keyframe_dots(window, sidebar):
     animatable = sorted(p["identifier"] for p in window.call("setting_properties")
                         if p["animatable"])
     assert not animatable, "animatable (a keyframe dot in the panel): {}".format(animatable)
 
 
-@known(11, "Threads sits under the build results")
 def test_threads_comes_before_the_build_results(window, sidebar):
     window.call("reset_scene", "the_scene")
     sidebar.press("kdcast.build_tree")
@@ -193,7 +183,6 @@ def test_threads_comes_before_the_build_results(window, sidebar):
     assert not threads or threads[0] < results[0], "Threads is drawn below the tree's results"
 
 
-@known(11, "Show Bounding Boxes with nothing visible says \"Nothing to trace\"")
 def test_boxes_on_an_empty_scene_say_what_is_missing(window, sidebar):
     window.call("reset_scene", "empty")
     mark = window.log_mark()
@@ -205,7 +194,6 @@ def test_boxes_on_an_empty_scene_say_what_is_missing(window, sidebar):
 BUILD_RANGES = ("traversal_cost", "intersection_cost", "empty_bonus", "max_depth", "leaf_size")
 
 
-@known("K_T/K_I", "Build Settings allow K_T = 0 (min=0.0), which the native build refuses")
 def test_every_build_setting_the_panel_allows_builds(window, sidebar):
     window.call("reset_scene", "cube")
     refused = window.call("build_at_setting_extremes", list(BUILD_RANGES))

@@ -5,7 +5,6 @@ import time
 
 import numpy as np
 
-from issue13 import known
 from screen import Rect
 from waiting import wait_for
 
@@ -31,6 +30,7 @@ def screen_point(view, x, y):
 def test_image_editor_shows_the_stored_values_background_64(window, sidebar, shot):
     """The course framework showed the renderer's values straight: background 0.25 -> grey 64."""
     window.call("reset_scene", "the_scene")
+    window.call("scene_settings", **{"render.resolution_percentage": 25})  # 480 x 270
     editor = window.call("show_image_editor")
     press_preview(window, sidebar)
     image = shot("image-editor")
@@ -52,8 +52,6 @@ def test_image_editor_shows_the_stored_values_background_64(window, sidebar, sho
     window.save(region.crop(image), "readme-preview-in-image-editor")
 
 
-@known(5, "the preview is always 640 x 480 (4:3) "
-       "instead of following the scene's output size")
 def test_preview_follows_the_scenes_output_size(window, sidebar):
     window.call("reset_scene", "the_scene")
     window.call("scene_settings", **{"render.resolution_x": 1920, "render.resolution_y": 1080,
@@ -62,10 +60,9 @@ def test_preview_follows_the_scenes_output_size(window, sidebar):
     assert window.call("image")["size"] == [480, 270]
 
 
-@known(5, "Blender's default 0.8 grey material "
-       "goes over 1.0 under the course lighting and clips white")
 def test_default_material_is_not_washed_out(window, sidebar):
     window.call("reset_scene", "cube")
+    window.call("scene_settings", **{"render.resolution_percentage": 25})  # 480 x 270
     window.call("settings", view="CAMERA")
     press_preview(window, sidebar)
     summary = window.call("image_bytes_summary")
@@ -81,7 +78,9 @@ def slow_preview(window, goal, **settings):
 
 
 def test_esc_cancels_a_running_preview(window, sidebar, shot):
-    slow_preview(window, 20000, threads=1)  # ~24k triangles x 307,200 rays: many seconds
+    # ~24k triangles x 307,200 rays: many seconds, rendered without asking first (Ask Over 0)
+    slow_preview(window, 20000, threads=1, resolution_x=640, resolution_y=480,
+                 confirm_seconds=0.0)
     mark = window.log_mark()
     sidebar.press("kdcast.render_preview")
     state = wait_for(lambda: (lambda s: s if s["render_progress"] is not None or s["fps_brute"]
@@ -101,15 +100,19 @@ def test_esc_cancels_a_running_preview(window, sidebar, shot):
     assert any("cancelled" in message for message in window.reports(mark))
 
 
-@known(8, "a very slow linear-list render starts "
-       "without saying how long it will take")
-def test_a_very_slow_render_asks_before_it_starts(window, sidebar):
-    slow_preview(window, 200000)  # ~240k triangles, every one tested by 307,200 rays: minutes
+def test_a_very_slow_render_asks_before_it_starts(window, sidebar, shot):
+    # ~240k triangles, every one tested by each of the 1920 x 1080 rays: many minutes
+    slow_preview(window, 200000)
     sidebar.press("kdcast.render_preview")
     try:
+        predicted = wait_for(lambda: [item["text"] for item in window.call("panel_items")
+                                      if "about" in item["text"]],
+                             timeout=60, what="the prediction in the panel")
         time.sleep(2.0)
+        shot("asks", still=False)  # the pointer stays: a dialog closes when it moves away
         state = window.call("session")
         assert state["render_progress"] is None, "the render started without a word"
+        assert "min" in predicted[0] or " h " in predicted[0], predicted
     finally:
         window.pointer_away()
         window.key("Escape")
@@ -117,8 +120,6 @@ def test_a_very_slow_render_asks_before_it_starts(window, sidebar):
                  what="the render to stop")
 
 
-@known(11, "the Image Editor keeps 1:1 zoom on a "
-       "4K preview, showing a corner of it")
 def test_image_editor_fits_a_large_preview(window, sidebar):
     window.call("reset_scene", "the_scene")
     window.call("settings", resolution_x=3840, resolution_y=2160, resolution_scale=0.1)

@@ -36,7 +36,6 @@ def test_write_report_writes_the_text_and_the_json(window, sidebar, tmp_path, sh
     assert report["triangles"] == scene["triangles"]
 
 
-@known(11, "the report Text opens scrolled to its last line")
 def test_report_text_opens_at_its_first_line(window, sidebar, shot):
     built(window, sidebar)
     window.call("show_text_editor")
@@ -64,7 +63,6 @@ def test_report_of_an_emptied_scene_is_not_the_old_tree(window, sidebar, tmp_pat
             report["triangles"])
 
 
-@known(11, "a report path in a folder that does not exist silently creates that folder")
 def test_report_into_a_missing_folder_is_refused(window, sidebar, tmp_path):
     folder = tmp_path / "no" / "such" / "folder"
     built(window, sidebar, json_path=str(folder / "report.json"))
