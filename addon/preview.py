@@ -20,7 +20,8 @@ def prepare_job(context, allow_viewport):
 
 def finish(context, job, image, seconds):
     """Show the rendered image and record its timing; the Info line to report."""
-    preview = write_preview(tone_curve.apply(image, job.tone))
+    # A Cost render's colours are a legend's: never toned.
+    preview = write_preview(tone_curve.apply(image, tone_curve.CLIP if job.is_cost else job.tone))
     show_in_image_editors(context.window_manager, preview)
     fps = render_job.record(session.state(), job, seconds)
     return "kdcast preview: {} pixels in {} ({}, {}) from {}".format(

@@ -3,6 +3,7 @@
 ``RenderJob.render`` touches only numpy arrays and kdcast objects, so a BackgroundJob can run it
 on a worker thread. The Shading setting's items and what each asks of kdcast.render are here,
 once; Frame says what a preview renders and how many rays it casts (headless scripts ask it too).
+A Cost render also keeps its per-pixel counts (``RenderJob.counts``, cost_view.py reads them).
 """
 
 import math
@@ -10,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import build_params, camera
+from . import build_params, camera, cost_view
 
 # The Shading setting: its name (the enum item is the name upper-cased; reports and scripts use
 # the name) -> kdcast.render keyword arguments.
@@ -18,6 +19,8 @@ SHADING = {
     "simple": dict(shading="simple", shadows=False),
     "shadows": dict(shading="simple", shadows=True),
     "brdf": dict(shading="brdf", shadows=False),
+    # Each pixel coloured by its camera ray's work in the tree (shadow rays are not traced).
+    "cost": dict(shading="cost", shadows=False),
 }
 
 
@@ -98,21 +101,38 @@ class RenderJob:
     intersector: str = "WATERTIGHT"
     shadow_offset: str = "SCALED"
     tone: str = "CLIP"     # the Highlights setting (tone_curve): how the image shows it
+    cost: str = "NODES"                 # the Cost shading's Counter item
+    cost_range: "tuple | None" = None   # None: 0 .. the 99th percentile
+    counts: object = None               # kdcast.RenderCounts of the last Cost render
 
     @property
     def pixels(self):
         return self.frame.pixels
 
+    @property
+    def is_cost(self):
+        return shading_name(self.shading) == "cost"
+
     def render(self, progress=None):
-        """(image at the full width x height, render seconds)."""
+        """(image at the full width x height, render seconds); a Cost render keeps its counts
+        (at the rendered size, before any upscale) in ``self.counts``."""
         frame = self.frame
-        image, seconds = self.kdcast.render(
+        extra = dict(self._cost_arguments(), return_counts=True) if self.is_cost else {}
+        result = self.kdcast.render(
             self.scene, self.accelerator, self.view.view_inverse, self.view.projection_inverse,
             frame.render_width, frame.render_height, self.light,
             smooth_normals=self.smooth_normals, region=frame.region, threads=self.threads,
             progress=progress, intersector=self.intersector.lower(),
-            shadow_offset=self.shadow_offset.lower(), **SHADING[shading_name(self.shading)])
+            shadow_offset=self.shadow_offset.lower(), **SHADING[shading_name(self.shading)], **extra)
+        image, seconds = result[:2]
+        self.counts = result[2] if self.is_cost else None
         return self.kdcast.upscale(image, frame.width, frame.height), seconds
+
+    def _cost_arguments(self):
+        """kdcast.render's Cost shading arguments ({} for the other shadings)."""
+        if not self.is_cost:
+            return {}
+        return dict(cost=cost_view.counter_name(self.cost), cost_range=self.cost_range)
 
     def predict(self, thread_count):
         """A Prediction of this render's seconds from a probe of a centred square of about two
@@ -138,7 +158,7 @@ class RenderJob:
             frame.render_width, frame.render_height, self.light,
             smooth_normals=self.smooth_normals, region=probe, threads=self.threads,
             intersector=self.intersector.lower(), shadow_offset=self.shadow_offset.lower(),
-            **SHADING[shading_name(self.shading)])
+            **SHADING[shading_name(self.shading)], **self._cost_arguments())[:2]
         return Prediction(seconds * frame.pixels / probe_pixels, probe_pixels, seconds)
 
 
@@ -151,7 +171,7 @@ def prepare(kdcast, settings, frame, view, state, accelerator):
         light=camera.light_position(arrays.lights, view), shading=settings.shading,
         smooth_normals=settings.smooth_normals, threads=build_params.threads(settings),
         intersector=settings.intersector, shadow_offset=settings.shadow_offset,
-        tone=settings.tone)
+        tone=settings.tone, cost=getattr(settings, "cost_counter", "NODES"), cost_range=cost_view.cost_range(settings))
 
 
 def record(state, job, seconds):
@@ -166,4 +186,9 @@ def record(state, job, seconds):
     state.shading, state.smooth_normals = job.shading, job.smooth_normals
     state.threads = job.threads
     state.view_source = job.view.source
+    # The last Cost render's numbers (the panel's legend, the report); other shadings clear them.
+    state.cost_counts = job.counts
+    state.cost = (cost_view.summary(job.counts, state.stats, job.accelerator_name,
+                                    range_given=job.cost_range is not None)
+                  if job.counts is not None else None)
     return fps

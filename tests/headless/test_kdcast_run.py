@@ -191,7 +191,101 @@ def test_blend_and_goal_together_fail_clearly(shadows_run, run_blender, tmp_path
     assert "kdcast_run: error: give either a .blend file or --goal" in completed.stderr
 
 
+@pytest.fixture(scope="module")
+def cost_run(run_blender, tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("cost"))
+    completed = run_blender(RUN, "--goal", 300, "--out", out, "--shading", "cost", "--cost", "tests",
+                            "--width", 64, "--height", 48, "--no-brute")
+    assert completed.returncode == 0, describe(completed)
+    return out, completed
+
+
+def test_the_cost_view_writes_its_image_legend_counts_and_numbers(cost_run):
+    import kdcast
+    out, completed = cost_run
+    for name in ("cost.png", "cost_legend.png", "cost_counts.npz", "preview.png"):
+        assert os.path.getsize(os.path.join(out, name)) > 0, name
+    report = read_report(out)
+    cost = report["cost_view"]
+    assert report["shading"] == "cost" and cost["counter"] == "tests"
+    counts = np.load(os.path.join(out, "cost_counts.npz"))
+    tests = counts["tests"].astype(np.float64)
+    assert tests.shape == (48, 64) and counts["nodes"].dtype == np.uint32
+    # The report's numbers are the counts' own.
+    assert cost["range"] == [0.0, np.percentile(tests, 99)] and not cost["range_given"]
+    assert cost["mean"] == pytest.approx(tests.mean()) and cost["max"] == tests.max()
+    assert cost["p99"] == np.percentile(tests, 99)
+    assert cost["pixels"] == 64 * 48 and 0 < cost["entered"] <= cost["pixels"]
+    entered = (counts["nodes"].astype(np.int64) + counts["leaves"]) > 0
+    assert cost["entered"] == entered.sum()
+    sah = cost["traversal_cost"] * counts["nodes"].astype(np.float64) + cost["intersection_cost"] * tests
+    assert cost["sah_measured"] == pytest.approx(sah[entered].mean())
+    assert cost["sah_predicted"] == report["sah_cost"]
+    # cost.png is the cost view: each pixel the colour map's entry for its count, row 0 on top.
+    table = kdcast.cost_colour_map()
+    index = np.clip(np.floor(256 * tests / cost["range"][1]), 0, 255).astype(int)
+    want = np.rint(np.clip(table[index], 0, 1) * 255)[::-1]
+    np.testing.assert_array_equal(read_png(os.path.join(out, "cost.png")), want)
+    np.testing.assert_array_equal(read_png(os.path.join(out, "preview.png")), want)
+    legend = read_png(os.path.join(out, "cost_legend.png"))
+    assert legend.shape[1] == 512 and (legend == 0).all(axis=2).any()  # the numbers' ink
+    with open(os.path.join(out, "report.md"), encoding="utf-8") as handle:
+        markdown = handle.read()
+    assert "## Cost view" in markdown and "cost_legend.png" in markdown
+    assert "cost view: tests per pixel" in completed.stdout
+
+
+@pytest.mark.parametrize("counter", ["nodes", "tests"])
+def test_the_cost_view_panel_and_kdcast_run_give_the_same_numbers(run_blender, tmp_path, counter):
+    # The issue's "Done when": the GOAL scene's Cost View panel (reached as a user does, in
+    # cost_panel_in_blender.py) and kdcast_run.py --shading cost on the same scene, camera and size
+    # say the same, to the last digit, and the panel's texts are those numbers.
+    goal, width, height = 1000, 96, 72
+    panel_json = str(tmp_path / "panel.json")
+    completed = run_blender("tests/headless/cost_panel_in_blender.py", panel_json, goal, width, height, counter)
+    assert completed.returncode == 0, describe(completed)
+    with open(panel_json, encoding="utf-8") as handle:
+        panel = json.load(handle)
+    out = str(tmp_path / "run")
+    completed = run_blender(RUN, "--goal", goal, "--out", out, "--shading", "cost", "--cost", counter,
+                            "--width", width, "--height", height, "--no-brute")
+    assert completed.returncode == 0, describe(completed)
+    headless = read_report(out)["cost_view"]
+    for key in ("counter", "range", "mean", "p99", "max", "pixels", "entered", "sah_predicted",
+                "sah_measured", "traversal_cost", "intersection_cost", "per_pixel"):
+        assert panel["cost"][key] == headless[key], key
+    counts = np.load(os.path.join(out, "cost_counts.npz"))
+    assert panel["nodes_sum"] == counts["nodes"].sum() and panel["tests_sum"] == counts["tests"].sum()
+    assert headless["pixels"] == width * height and headless["entered"] > width * height // 4
+    assert headless["sah_predicted"] > 0 and headless["sah_measured"] > 0 and headless["range"][1] > 0
+
+    # What the panel shows: the legend's two ends, then mean, 99th percentile, predicted and
+    # measured, each the number above to three significant digits.
+    buttons = [item["text"] for item in panel["panel"] if item["kind"] == "operator"]
+    assert [text.rsplit(" ", 1)[0] for text in buttons[2:]] == ["Mean", "99th pct", "Predicted", "Measured"]
+    shown = [float(text.rsplit(" ", 1)[-1]) for text in buttons]
+    wanted = headless["range"] + [headless[key] for key in ("mean", "p99", "sah_predicted", "sah_measured")]
+    np.testing.assert_allclose(shown, wanted, rtol=5e-3, atol=5e-3)
+    assert "{} per pixel".format(counter.capitalize() if counter != "tests" else "Triangle Tests") in [
+        item["text"] for item in panel["panel"] if item["kind"] == "label"]
+    # kdcast_run's summary line prints the legend and the SAH costs as the panel shows them.
+    line = next(line for line in completed.stdout.splitlines() if "cost view:" in line)
+    assert "legend {} .. {}".format(buttons[0], buttons[1]) in line, line
+    assert "predicted {}, measured {}".format(buttons[4].split()[-1], buttons[5].split()[-1]) in line, line
+
+
+def test_a_fixed_cost_range(run_blender, tmp_path):
+    out = str(tmp_path)
+    completed = run_blender(RUN, "--goal", 100, "--out", out, "--shading", "cost", "--cost", "sah",
+                            "--cost-top", 500, "--width", 32, "--height", 24, "--no-brute")
+    assert completed.returncode == 0, describe(completed)
+    cost = read_report(out)["cost_view"]
+    assert cost["counter"] == "sah" and cost["range"] == [0.0, 500.0] and cost["range_given"]
+
+
 @pytest.mark.parametrize("arguments, message", [
+    (["--goal", 100, "--out", "OUT", "--shading", "cost", "--cost", "foo"], "invalid choice"),
+    (["--goal", 100, "--out", "OUT", "--shading", "cost", "--cost-top", 0], "must be a positive number"),
     (["--goal", 100, "--out", "OUT", "--shading", "phong"], "invalid choice"),
     (["--goal", 0, "--out", "OUT"], "must be a positive integer"),
     (["--goal", 100], "--out"),

@@ -90,7 +90,10 @@ _DOCS = {
                    "at a shared edge) or 'float64' (watertight in double precision: slowest, most "
                    "exact)",
     "shading": "kdcast.render's lighting: 'simple' (diffuse, both faces lit) or 'brdf' (diffuse "
-               "plus glossy highlights)",
+               "plus glossy highlights), or 'cost': each pixel coloured by the work its ray did "
+               "in the accelerator",
+    "cost": "what shading='cost' shows per pixel: 'nodes' (interior nodes visited), 'leaves', "
+            "'tests' (ray-triangle tests) or 'sah' (K_T * nodes + K_I * tests, the builder's cost)",
     "shadows": "kdcast.render traces a shadow ray toward the light",
     "smooth_normals": "shade with the vertex normals blended across each triangle (smooth) "
                       "instead of each face's own normal (flat)",
