@@ -171,7 +171,7 @@ def prepare(kdcast, settings, frame, view, state, accelerator):
         light=camera.light_position(arrays.lights, view), shading=settings.shading,
         smooth_normals=settings.smooth_normals, threads=build_params.threads(settings),
         intersector=settings.intersector, shadow_offset=settings.shadow_offset,
-        tone=settings.tone, cost=getattr(settings, "cost_counter", "NODES"), cost_range=cost_view.cost_range(settings))
+        tone=getattr(settings, "tone", "CLIP"), cost=getattr(settings, "cost_counter", "NODES"), cost_range=cost_view.cost_range(settings))
 
 
 def record(state, job, seconds):

@@ -6,7 +6,8 @@ import bpy
 import numpy as np
 import pytest
 
-from test_preview import HEIGHT, WIDTH, camera_matrices, preview_pixels, render_scene  # noqa: F401
+from test_preview import (HEIGHT, WIDTH, camera_matrices, displayed, preview_pixels,  # noqa: F401
+                          render_scene)
 
 
 class Recorder:
@@ -63,7 +64,8 @@ def test_the_cost_preview_is_kdcast_cost_view(addon, kdcast, render_scene, count
     assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
     state = addon.session.state()
     image, counts = direct_cost_render(addon, kdcast, render_scene, cost=counter.lower())
-    np.testing.assert_allclose(preview_pixels()[..., :3], image, rtol=0, atol=1e-6)
+    # The preview holds 8-bit values (test_preview.displayed): the cost colours rounded.
+    np.testing.assert_allclose(preview_pixels()[..., :3], displayed(image), rtol=0, atol=1e-6)
     np.testing.assert_array_equal(state.cost_counts.nodes, counts.nodes)
     np.testing.assert_array_equal(state.cost_counts.tests, counts.tests)
     cost = state.cost
