@@ -59,9 +59,10 @@ def headless_cost(out):
 
 def test_the_goal_scenes_cost_view_reads_like_kdcast_run(window, sidebar, shot, tmp_path):
     window.call("reset_scene", "goal", goal=GOAL)
-    # kdcast_run's preview: the scene camera, 640 x 480 (the settings' defaults), nodes per pixel.
+    # kdcast_run's preview: the scene camera, 640 x 480 (a custom size, as kdcast_run sets it:
+    # the panel's default follows the scene's output size), nodes per pixel.
     window.call("settings", shading="COST", cost_counter="NODES", view="CAMERA",
-                report_json_path=str(tmp_path / "window.json"))
+                resolution_x=640, resolution_y=480, report_json_path=str(tmp_path / "window.json"))
     editor = window.call("show_image_editor")
     sidebar.press("kdcast.build_tree")
     wait_for(lambda: window.call("session")["has_tree"], timeout=120, what="the tree")
