@@ -17,8 +17,8 @@ COUNTER_TEXTS = {
     "nodes": ("Nodes", "Interior nodes each camera ray stepped through", "nodes"),
     "leaves": ("Leaves", "Leaves each camera ray visited (empty ones too)", "leaves"),
     "tests": ("Triangle Tests", "Ray-triangle tests each camera ray did", "tests"),
-    "sah": ("SAH Cost", "K_T x nodes + K_I x tests per camera ray: the cost the builder "
-                        "minimised, with the tree's own K_T and K_I", "SAH cost"),
+    "sah": ("SAH Cost", "Nodes and triangle tests of each camera ray weighed by the tree's Node "
+                        "Cost and Triangle Cost: the cost the build minimised", "SAH cost"),
 }
 
 # What each number of the panel means (its tooltip), and the report's explanation.

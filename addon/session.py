@@ -56,6 +56,7 @@ class SessionState:
     def mark_current(self):
         """The results describe the scene again (a build, or a check found the tree valid)."""
         self.out_of_date = None
+    predicted_seconds: "float | None" = None  # a slow preview's prediction, asked about first
 
     def clear_render(self):
         self.fps_kdtree = self.fps_brute = None

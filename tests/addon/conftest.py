@@ -17,7 +17,7 @@ PACKAGE = "kdcast_addon"
 
 # Modules of addon/ that must run without Blender.
 BPY_FREE = ("background", "build_params", "camera", "cost_view", "errors", "memory_guard", "native",
-            "render_job", "scene_arrays", "tree_boxes", "tree_build")
+            "readable", "render_job", "scene_arrays", "tone_curve", "tree_boxes", "tree_build")
 
 
 def _install_package():
