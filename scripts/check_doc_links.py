@@ -15,9 +15,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# Screenshots the ui-3.4 suite (tests/ui/) takes in Blender 3.4.1; the README shows them once they
-# are committed. Until then a missing one is reported, not counted as broken.
-PENDING = {"docs/ui/panel.png", "docs/ui/preview.png", "docs/ui/boxes.png"}
+# Pictures allowed to be missing for now (reported, not counted as broken): none since the ui-3.4
+# suite's screenshots (docs/ui/) were committed.
+PENDING = set()
 
 FENCE = re.compile(r"^(```|~~~).*?^\1", re.M | re.S)
 INLINE_CODE = re.compile(r"`[^`\n]*`")

@@ -4,6 +4,7 @@
 #
 #   native        .venv pytest tests/native                    (the kdcast module)
 #   addon         .venv pytest tests/addon                     (the add-on's bpy-free modules)
+#   docs          every relative link and picture of README.md and docs/ exists (check_doc_links.py)
 #   sanitize      tests/native again on an ASan + UBSan build  (scripts/sanitize.sh)
 #   headless      .venv pytest tests/headless                  (kdcast_run/kdcast_scaling in blender -b)
 #   blender-3.4   tests/blender inside Debian's Blender        (blender -b -P run_in_blender.py)
@@ -43,6 +44,7 @@ suite() {  # name, time limit in seconds, command...
 
 suite native 1800 .venv/bin/python -m pytest -q tests/native
 suite addon 600 .venv/bin/python -m pytest -q tests/addon
+suite docs 60 .venv/bin/python scripts/check_doc_links.py
 suite sanitize 1800 bash scripts/sanitize.sh
 suite headless 1200 .venv/bin/python -m pytest -q tests/headless
 suite blender-3.4 1200 "$blender" -b --factory-startup --python-exit-code 1 -P tests/blender/run_in_blender.py

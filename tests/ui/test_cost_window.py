@@ -75,8 +75,12 @@ def test_the_goal_scenes_cost_view_reads_like_kdcast_run(window, sidebar, shot, 
     view = window.call("image_editor_view", editor)
     assert view["image"] == "kdcast Preview"
     picture = Rect.of(view["region"]).crop(screen_image)
-    assert near(picture, DARK_END).mean() > 0.01, "no dark (cheap) pixels in the Image Editor"
-    assert near(picture, BRIGHT_END).mean() > 0.001, "no bright (costly) pixels in the Image Editor"
+    # Shares of the image's own pixels: the editor fits the whole preview into its region, so its
+    # flat background around the image (the colour of the region's corner) does not count.
+    shown = max(1, int((~near(picture, tuple(int(c) for c in picture[0, 0]), tolerance=0)).sum()))
+    assert near(picture, DARK_END).sum() / shown > 0.01, "no dark (cheap) pixels in the Image Editor"
+    assert near(picture, BRIGHT_END).sum() / shown > 0.001, \
+        "no bright (costly) pixels in the Image Editor"
 
     # The sidebar shows the legend: a row of the colour map's colours, dark end left.
     panel = sidebar.region(fresh=True).crop(screen_image)
