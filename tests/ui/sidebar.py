@@ -282,16 +282,17 @@ class Sidebar:
         at successive offsets until the region follows.
         """
         region = self.region(fresh=True)
-        y = region.top + 60
         offsets = [self._grip] if self._grip else []
-        for offset in offsets + list(range(4, 16, 2)):
-            self.window.drag((region.left + offset, y), (region.left + offset - delta, y))
-            self.window.pointer_away()
-            self.window.wait_until_still()
-            resized = self.region(fresh=True)
-            if resized != region:
-                self._grip = offset
-                return resized
+        # Several heights: a panel header or a tooltip under the pointer can take the drag.
+        for y in (region.top + 60, (region.top + region.bottom) // 2, region.bottom - 60):
+            for offset in offsets + list(range(4, 16, 2)):
+                self.window.drag((region.left + offset, y), (region.left + offset - delta, y))
+                self.window.pointer_away()
+                self.window.wait_until_still()
+                resized = self.region(fresh=True)
+                if resized != region:
+                    self._grip = offset
+                    return resized
         raise ButtonNotFound("could not grab the sidebar's edge to resize it")
 
     def open_all(self):

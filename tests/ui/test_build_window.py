@@ -1,7 +1,7 @@
 """Build Tree on a scene big enough to take seconds (issue 13 item 3): the window keeps drawing
 and answering while it builds, shows progress, and Esc cancels the build.
 
-~600k triangles built on one thread: several seconds even on a fast machine, so a frozen window
+~1.2M triangles built on one thread: several seconds even on a fast machine, so a frozen window
 cannot pass unnoticed, and little enough memory for CI.
 """
 
@@ -11,7 +11,7 @@ import pytest
 
 from waiting import wait_for
 
-GOAL = 500_000
+GOAL = 1_000_000
 
 
 @pytest.fixture(scope="module")

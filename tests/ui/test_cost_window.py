@@ -76,8 +76,10 @@ def test_the_goal_scenes_cost_view_reads_like_kdcast_run(window, sidebar, shot, 
     assert view["image"] == "kdcast Preview"
     picture = Rect.of(view["region"]).crop(screen_image)
     # Shares of the image's own pixels: the editor fits the whole preview into its region, so its
-    # flat background around the image (the colour of the region's corner) does not count.
-    shown = max(1, int((~near(picture, tuple(int(c) for c in picture[0, 0]), tolerance=0)).sum()))
+    # flat background around the image (the region's most common grey) does not count.
+    greys = picture[(picture.max(axis=-1) == picture.min(axis=-1))][:, 0]
+    background = int(np.bincount(greys).argmax()) if len(greys) else -1
+    shown = max(1, int((~near(picture, (background,) * 3, tolerance=0)).sum()))
     assert near(picture, DARK_END).sum() / shown > 0.01, "no dark (cheap) pixels in the Image Editor"
     assert near(picture, BRIGHT_END).sum() / shown > 0.001, \
         "no bright (costly) pixels in the Image Editor"

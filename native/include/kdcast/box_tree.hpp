@@ -11,28 +11,6 @@
 
 namespace kdcast {
 
-// Calls visit(node_index, box, depth) for every node of a kd-tree, parents before children, in
-// depth-first pre-order (a parent, its below subtree, its above subtree): KdTree::for_each_node's
-// order, so boxes() of both kinds of tree read the same way.
-template <class Visit>
-void for_each_kd_node(const std::vector<KdNode>& nodes, const BBox3f& bounds, Visit&& visit) {
-    if (nodes.empty()) return;
-    struct Item { std::uint32_t node; BBox3f box; int depth; };
-    std::vector<Item> stack{{0u, bounds, 0}};
-    while (!stack.empty()) {
-        const Item it = stack.back();
-        stack.pop_back();
-        visit(it.node, it.box, it.depth);
-        const KdNode& n = nodes[it.node];
-        if (n.is_leaf()) continue;
-        BBox3f below = it.box, above = it.box;
-        below.upper[n.split_axis()] = n.split_position();
-        above.lower[n.split_axis()] = n.split_position();
-        stack.push_back({n.above_child(), above, it.depth + 1});
-        stack.push_back({it.node + 1, below, it.depth + 1});
-    }
-}
-
 class BoxTree {
 public:
     BoxTree() = default;
