@@ -59,6 +59,9 @@ def can_measure():
 
 
 @pytest.mark.skipif(not can_measure(), reason="needs Linux /proc/self/clear_refs to measure a peak")
+@pytest.mark.skipif(os.environ.get("KDCAST_UNDER_ASAN") == "1",
+                    reason="under ASan (scripts/sanitize.sh) every allocation carries redzones and "
+                           "shadow memory: the peak measures the sanitizer, not kdcast")
 @pytest.mark.parametrize("kind, algorithm, threads", [
     ("goal", "nlog2n", 1), ("goal", "nlog2n", 2), ("goal", "nlogn", 1), ("goal", "nlogn", 2),
     ("instances", "nlog2n", 2)])
