@@ -66,6 +66,24 @@ def pytest_report_header(config):
     return "bpy {} ({})".format(bpy.app.version_string, sys.executable)
 
 
+_exit_status = None
+
+
+def pytest_sessionfinish(session, exitstatus):
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    # With a bpy wheel (no Blender binary), leave without C++ static destructors: bpy 4.5's
+    # delayed-close thread can make its GlobalState destructor wait forever at exit, after every
+    # test has passed (seen in the bpy-4.5 suite). Inside Blender, Blender exits as it likes.
+    if _exit_status is not None and not bpy.app.binary_path:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def addon():
     module = addon_loader.load_addon()
