@@ -279,12 +279,20 @@ class Sidebar:
         """Drag the sidebar's left edge ``delta`` pixels left (negative: right); the new Rect.
 
         The edge's grip lies a few pixels inside the region, beside the panels: the drag starts
-        at successive offsets until the region follows.
+        at successive offsets until the region follows. Only beside a panel's body: the region
+        overlaps the viewport, so where no panel is drawn the press goes to the viewport (a box
+        select), and on a header it drags the panel.
         """
         region = self.region(fresh=True)
+        shot = self.look()
+        heights = self._grip_heights(shot, region)
+        if not heights:  # the panels scrolled away: back to the region's top, as a person would
+            for _ in range(SCROLL_STEPS):
+                self.scroll(4)
+            shot = self.look()
+            heights = self._grip_heights(shot, region)
         offsets = [self._grip] if self._grip else []
-        # Several heights: a panel header or a tooltip under the pointer can take the drag.
-        for y in (region.top + 60, (region.top + region.bottom) // 2, region.bottom - 60):
+        for y in heights + [region.top + 60]:
             for offset in offsets + list(range(4, 16, 2)):
                 self.window.drag((region.left + offset, y), (region.left + offset - delta, y))
                 self.window.pointer_away()
@@ -293,7 +301,27 @@ class Sidebar:
                 if resized != region:
                     self._grip = offset
                     return resized
-        raise ButtonNotFound("could not grab the sidebar's edge to resize it")
+        self.window.save(shot, "sidebar-resize-failed")
+        raise ButtonNotFound("could not grab the sidebar's edge to resize it (tried at y={} "
+                             "beside {}; the screen before: sidebar-resize-failed.png)"
+                             .format(heights, region))
+
+    def _grip_heights(self, shot, region, margin=18):
+        """Up to three screen rows beside a panel at the sidebar's left edge, at least ``margin``
+        pixels from a panel header's chevron: where a drag grabs the edge. (The theme draws
+        headers and bodies in one colour: the chevrons tell the headers.)"""
+        content = self.content()
+        left = Rect(content.left, content.top, min(content.left + 40, content.right),
+                    content.bottom)
+        panel = screen.colour_mask(left.crop(shot), [self.theme["panel_back"]]).mean(axis=1) > 0.5
+        rows = np.arange(left.top, left.bottom)[panel]
+        for chevron, _ in self.headers(shot):
+            middle = (chevron.top + chevron.bottom) // 2
+            rows = rows[np.abs(rows - middle) > margin]
+        if not len(rows):
+            return []
+        picks = rows[np.linspace(0, len(rows) - 1, num=min(3, len(rows))).astype(int)]
+        return list(dict.fromkeys(int(y) for y in picks))
 
     def open_all(self):
         """Open every closed panel (bottom first, so the headers above stay where they are)."""
