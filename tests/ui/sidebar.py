@@ -285,12 +285,12 @@ class Sidebar:
         """
         region = self.region(fresh=True)
         shot = self.look()
-        heights = self._grip_heights(shot, region)
+        heights = self._grip_heights(shot)
         if not heights:  # the panels scrolled away: back to the region's top, as a person would
             for _ in range(SCROLL_STEPS):
                 self.scroll(4)
             shot = self.look()
-            heights = self._grip_heights(shot, region)
+            heights = self._grip_heights(shot)
         offsets = [self._grip] if self._grip else []
         for y in heights + [region.top + 60]:
             for offset in offsets + list(range(4, 16, 2)):
@@ -306,7 +306,7 @@ class Sidebar:
                              "beside {}; the screen before: sidebar-resize-failed.png)"
                              .format(heights, region))
 
-    def _grip_heights(self, shot, region, margin=18):
+    def _grip_heights(self, shot, margin=18):
         """Up to three screen rows beside a panel at the sidebar's left edge, at least ``margin``
         pixels from a panel header's chevron: where a drag grabs the edge. (The theme draws
         headers and bodies in one colour: the chevrons tell the headers.)"""
