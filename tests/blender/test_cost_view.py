@@ -6,44 +6,15 @@ import bpy
 import numpy as np
 import pytest
 
+from recording_layout import draw_panel
 from test_preview import (HEIGHT, WIDTH, camera_matrices, displayed, preview_pixels,  # noqa: F401
                           render_scene)
-
-
-class Recorder:
-    """Enough of bpy.types.UILayout for the Cost View panel: records labels and operators."""
-
-    def __init__(self, log):
-        self.log = log
-        self.use_property_split = False
-        self.alignment = "EXPAND"
-
-    def _child(self, *args, **kwargs):
-        return Recorder(self.log)
-
-    box = column = row = split = _child
-
-    def label(self, text="", icon="NONE", icon_value=0):
-        self.log.append(("label", text, icon_value))
-
-    def prop(self, data, name, **kwargs):
-        assert name in data.bl_rna.properties, name
-        self.log.append(("prop", name))
-
-    def operator(self, idname, text="", **kwargs):
-        module, name = idname.split(".")
-        assert getattr(bpy.types, "KDCAST_OT_" + name, None) is not None, idname
-        entry = type("Properties", (), {})()
-        self.log.append(("operator", idname, text, entry))
-        return entry
 
 
 def draw_cost_panel(addon):
     panel = addon.ui.KDCAST_PT_cost_view
     assert panel.poll(bpy.context)
-    log = []
-    panel.draw(type("Panel", (), {"layout": Recorder(log)})(), bpy.context)
-    return log
+    return draw_panel(panel, [])
 
 
 def direct_cost_render(addon, kdcast, objects, **kwargs):
@@ -80,15 +51,18 @@ def test_the_panel_shows_the_legend_and_the_numbers(addon, render_scene):  # noq
     settings = bpy.context.scene.kdcast
     settings.shading = "COST"
     log = draw_cost_panel(addon)
-    assert ("prop", "cost_counter") in log and ("prop", "cost_range_mode") in log
-    assert any(entry[0] == "label" and entry[1].startswith("Render the preview") for entry in log)
+    props = {entry["name"] for entry in log if entry["kind"] == "prop"}
+    assert {"cost_counter", "cost_range_mode"} <= props
+    assert any(entry["kind"] == "label" and entry["text"].startswith("Render the preview")
+               for entry in log)
     assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
     cost = addon.session.state().cost
     number = addon.cost_view.number
     log = draw_cost_panel(addon)
-    explained = {entry[3].topic: entry[2] for entry in log if entry[0] == "operator"}
+    buttons = [entry for entry in log if entry["kind"] == "operator"]
+    explained = {entry["properties"].topic: entry["text"] for entry in buttons}
     assert set(explained) == {"legend", "mean", "p99", "predicted", "measured"}
-    legend = [entry[2] for entry in log if entry[0] == "operator" and entry[3].topic == "legend"]
+    legend = [entry["text"] for entry in buttons if entry["properties"].topic == "legend"]
     assert legend == [number(cost["range"][0]), number(cost["range"][1])]  # the legend's two ends
     assert explained["mean"] == "Mean {}".format(number(cost["mean"]))
     assert explained["p99"] == "99th pct {}".format(number(cost["p99"]))

@@ -17,35 +17,11 @@ import bpy
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SCRIPTS = os.path.join(os.path.dirname(os.path.dirname(HERE)), "blender_scripts")
-sys.path.insert(0, SCRIPTS)
+sys.path[:0] = [SCRIPTS, os.path.join(os.path.dirname(HERE), "blender")]
 
 import addon_loader  # noqa: E402
 import goal_scene  # noqa: E402
-
-
-class Recorder:
-    """Enough of bpy.types.UILayout for the panel's draw(): records what it would show."""
-
-    def __init__(self, log):
-        self.log = log
-        self.use_property_split = False
-        self.alignment = "EXPAND"
-
-    def _child(self, *args, **kwargs):
-        return Recorder(self.log)
-
-    box = column = row = split = _child
-
-    def label(self, text="", icon="NONE", icon_value=0):
-        if text:
-            self.log.append({"kind": "label", "text": text})
-
-    def prop(self, data, name, **kwargs):
-        self.log.append({"kind": "prop", "text": name})
-
-    def operator(self, idname, text="", **kwargs):
-        self.log.append({"kind": "operator", "text": text})
-        return type("Properties", (), {})()
+from recording_layout import draw_panel  # noqa: E402  (tests/blender/recording_layout.py)
 
 
 def main():
@@ -59,11 +35,11 @@ def main():
     for operator in (bpy.ops.kdcast.build_tree, bpy.ops.kdcast.render_preview):
         if operator() != {"FINISHED"}:
             raise RuntimeError("{} did not finish".format(operator.idname()))
-    log = []
     panel = addon.ui.KDCAST_PT_cost_view
     if not panel.poll(bpy.context):
         raise RuntimeError("the Cost View panel does not show with Shading: Cost")
-    panel.draw(type("Panel", (), {"layout": Recorder(log)})(), bpy.context)
+    log = [{"kind": entry["kind"], "text": entry["text"]} for entry in draw_panel(panel, [])
+           if entry["kind"] == "operator" or entry["kind"] in {"label", "prop"} and entry["text"]]
     state = addon.session.state()
     with open(out, "w", encoding="utf-8") as handle:
         json.dump({"panel": log, "cost": state.cost,

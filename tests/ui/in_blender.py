@@ -522,57 +522,6 @@ def info_reports():
         wm.clipboard = clipboard_before
 
 
-class _RecordingLayout:
-    """Stands in for bpy.types.UILayout while a panel draws: records what it would show.
-
-    Each entry: kind ("label", "prop", "operator", "progress", ...), its text as Blender would
-    show it (a prop's name unless ``text=`` overrides it), the property or operator, whether
-    ``use_property_split`` was on, and the panel. Layout calls it does not know return a child.
-    """
-
-    def __init__(self, log, panel, split=False):
-        self._log, self._panel = log, panel
-        self.use_property_split = split
-        self.use_property_decorate = True
-
-    def _child(self, *args, **kwargs):
-        return _RecordingLayout(self._log, self._panel, self.use_property_split)
-
-    row = column = box = split = grid_flow = column_flow = _child
-
-    def _record(self, kind, text, name=None, **extra):
-        self._log.append(dict(kind=kind, text=text, name=name, panel=self._panel,
-                              split=bool(self.use_property_split), **extra))
-
-    def label(self, text="", icon="NONE", **kwargs):
-        self._record("label", text)
-
-    def prop(self, data, name, text=None, **kwargs):
-        prop = data.bl_rna.properties[name]
-        self._record("prop", prop.name if text is None else text, name,
-                     type=prop.type, toggle=bool(kwargs.get("toggle")) or kwargs.get("expand", False))
-
-    def operator(self, idname, text=None, **kwargs):
-        module, name = idname.split(".")
-        op_class = getattr(bpy.types, "{}_OT_{}".format(module.upper(), name), None)
-        label = op_class.bl_label if op_class is not None else idname
-        self._record("operator", label if text is None else text, idname)
-
-        class Properties:
-            def __setattr__(self, key, value):
-                pass
-        return Properties()
-
-    def progress(self, factor=0.0, text="", **kwargs):
-        self._record("progress", text)
-
-    def __getattr__(self, name):  # separator(), template_*(), ...: recorded by name
-        def call(*args, **kwargs):
-            self._record(name, kwargs.get("text", ""))
-            return self._child()
-        return call
-
-
 def kdtree_panels():
     """The registered panel classes of the sidebar's Kd-tree tab: parents before children."""
     panels = []
@@ -587,16 +536,13 @@ def kdtree_panels():
 
 def panel_items():
     """What the kdcast panels of the 3D Viewport's sidebar draw now, main panel first."""
+    from recording_layout import draw_panel  # tests/blender/recording_layout.py
     log = []
-    context = bpy.context
     for cls in kdtree_panels():
-        if hasattr(cls, "poll") and not cls.poll(context):
-            continue
-        for method in ("draw_header", "draw"):
-            if hasattr(cls, method):
-                stand_in = type("PanelStandIn", (), {"__getattr__": lambda self, n, c=cls: getattr(c, n)})()
-                stand_in.layout = _RecordingLayout(log, cls.bl_label)
-                getattr(cls, method)(stand_in, context)
+        if not hasattr(cls, "poll") or cls.poll(bpy.context):
+            draw_panel(cls, log)
+    for entry in log:  # plain JSON for the channel
+        entry.pop("properties", None)
     return log
 
 
