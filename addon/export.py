@@ -13,8 +13,9 @@ import bpy
 import numpy as np
 
 from . import bulk
+from .instanced_arrays import ExportError, InstancedArrays, MeshArrays, is_invertible, world_arrays
 from .owned import is_owned
-from .scene_arrays import ExportedObject, SceneArrays
+from .scene_arrays import ExportedObject
 
 # Object types Blender can turn into a mesh (curves, surfaces, text and metaballs via to_mesh()).
 MESH_LIKE_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
@@ -24,22 +25,8 @@ _F0_PER_SPECULAR = 0.08
 _MAX_SHININESS = 1.0e4
 
 
-class ExportError(ValueError):
-    """The scene cannot be exported as it is (the message says which object and why)."""
-
-
 # ----------------------------------------------------------------------------------------------
 # Mesh data -> local arrays
-
-@dataclass
-class _MeshArrays:
-    positions: np.ndarray        # (V, 3) float32, object space
-    triangles: np.ndarray        # (F, 3) int32
-    polygons: np.ndarray         # (F,) int32
-    material_slots: np.ndarray   # (F,) int32 material slot index
-    normals: "np.ndarray | None"
-    polygon_count: int
-
 
 def _mesh_arrays(mesh, want_normals, slot_count):
     vertex_count = len(mesh.vertices)
@@ -63,7 +50,7 @@ def _mesh_arrays(mesh, want_normals, slot_count):
         normals = np.empty(vertex_count * 3, np.float32)
         mesh.vertices.foreach_get("normal", normals)
         normals = normals.reshape(-1, 3)
-    return _MeshArrays(positions.reshape(-1, 3), triangles.reshape(-1, 3), polygons,
+    return MeshArrays(positions.reshape(-1, 3), triangles.reshape(-1, 3), polygons,
                        material_slots, normals, polygon_count)
 
 
@@ -229,38 +216,27 @@ def _instance_renders(instance, view_layer):
 # ----------------------------------------------------------------------------------------------
 # The walk
 
-def _world(matrix):
-    m = np.array(matrix, dtype=np.float64)
-    return m[:3, :3], m[:3, 3]
-
-
-def _transform(positions, normals, matrix):
-    rotation, translation = _world(matrix)
-    world = (positions.astype(np.float64) @ rotation.T + translation).astype(np.float32)
-    if normals is None:
-        return world, None
-    # Normals transform with the inverse transpose; a singular matrix leaves them unscaled.
-    try:
-        normal_matrix = np.linalg.inv(rotation)
-    except np.linalg.LinAlgError:
-        normal_matrix = rotation.T
-    n = normals.astype(np.float64) @ normal_matrix
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
-    return world, n.astype(np.float32)
-
-
 def export_scene(depsgraph, *, smooth_normals=False):
-    """Export every rendered mesh-like object of ``depsgraph`` as SceneArrays (vertex normals
-    only with ``smooth_normals``)."""
+    """Every rendered mesh-like object of ``depsgraph`` as world-space SceneArrays (vertex
+    normals only with ``smooth_normals``): the single-level tree's input."""
+    return export_instanced(depsgraph, smooth_normals=smooth_normals).flatten()
+
+
+def export_instanced(depsgraph, *, smooth_normals=False):
+    """Every rendered mesh-like object of ``depsgraph`` as InstancedArrays: each evaluated mesh
+    once in object space, one matrix per object instance.
+
+    Two instances share a mesh when Blender evaluated them to the same Mesh datablock (linked
+    duplicates without their own modifiers, collection instances, the instances of one
+    geometry-nodes Instance on Points, particle and vertex/face instancing); measured the same in
+    Blender 3.4, 4.5, 5.0, 5.2 and 5.3. An instance whose matrix cannot be inverted (a scale of
+    zero) is exported as its own world-space mesh.
+    """
     start = time.perf_counter()
     view_layer = depsgraph.view_layer
     materials = _MaterialTable()
-    mesh_cache = {}
-    chunks = []     # (world vertices, triangles, polygons, materials, normals)
-    objects = []
-    lights = []
-    vertex_offset = 0
+    known, mesh_of = {}, {}  # (evaluated mesh pointer, slot count) -> index in meshes, MeshArrays
+    meshes, instance_mesh, matrices, slots, objects, lights = [], [], [], [], [], []
     triangle_offset = 0
     for instance in depsgraph.object_instances:
         obj = instance.object
@@ -270,45 +246,103 @@ def export_scene(depsgraph, *, smooth_normals=False):
             continue
         if obj.type not in MESH_LIKE_TYPES or not _instance_renders(instance, view_layer):
             continue
-        mesh_arrays, slot_materials = _instance_mesh(obj, mesh_cache, smooth_normals)
-        if mesh_arrays is None or len(mesh_arrays.triangles) == 0:
-            continue
         name = obj.original.name
+        key, mesh, slot_materials = _instance_mesh(obj, mesh_of, smooth_normals)
+        if mesh is None or len(mesh.triangles) == 0:
+            continue
+        matrix = np.array(instance.matrix_world, dtype=np.float64)
+        if not np.isfinite(matrix).all():
+            raise ExportError("Object '{}' has a non-finite (NaN or infinite) transform: fix or "
+                              "hide the object".format(name))
+        if not is_invertible(matrix):  # flattened to a plane or a line: keep its world triangles
+            _check_finite(mesh, name)
+            world, normals = world_arrays(mesh.positions, mesh.normals, matrix)
+            mesh = MeshArrays(world, mesh.triangles, mesh.polygons, mesh.material_slots, normals,
+                              mesh.polygon_count)
+            matrix, key = np.eye(4), None
+        if key is not None and key in known:
+            index = known[key]
+        else:
+            _check_finite(mesh, name)
+            index = len(meshes)
+            meshes.append(mesh)
+            if key is not None:
+                known[key] = index
+                mesh_of[key] = mesh
         instancer = None
         if instance.is_instance:
             instancer = instance.parent.original.name if instance.parent is not None else name
-        world, normals = _transform(mesh_arrays.positions, mesh_arrays.normals,
-                                    instance.matrix_world)
-        if not np.isfinite(world).all():
-            bad = int(np.flatnonzero(~np.isfinite(world).all(axis=1))[0])
-            raise ExportError("Object '{}' has a non-finite (NaN or infinite) coordinate at vertex "
-                              "{}: fix or hide the object".format(name, bad))
-        slot_entries = np.array([materials.entry(m, obj) for m in slot_materials], np.int32)
-        chunks.append((world, mesh_arrays.triangles + vertex_offset, mesh_arrays.polygons,
-                       slot_entries[mesh_arrays.material_slots], normals))
-        count = len(mesh_arrays.triangles)
-        objects.append(ExportedObject(name, instancer, triangle_offset, count,
-                                      mesh_arrays.polygon_count))
-        vertex_offset += len(world)
+        instance_mesh.append(index)
+        matrices.append(matrix)
+        slots.append(np.array([materials.entry(m, obj) for m in slot_materials], np.int32))
+        count = len(mesh.triangles)
+        objects.append(ExportedObject(name, instancer, triangle_offset, count, mesh.polygon_count))
         triangle_offset += count
-    return _assemble(chunks, objects, materials, lights, smooth_normals, start)
+    diffuse, specular, shininess = materials.arrays()
+    return InstancedArrays(
+        meshes=meshes, instance_mesh=np.asarray(instance_mesh, np.int32),
+        instance_matrix=np.asarray(matrices, np.float64).reshape(-1, 4, 4), instance_slots=slots,
+        objects=objects, material_diffuse=diffuse, material_specular=specular,
+        material_roughness=shininess, material_names=list(materials.names),
+        lights=np.asarray(lights, np.float32).reshape(-1, 3), smooth_normals=smooth_normals,
+        seconds=time.perf_counter() - start)
+
+
+def _check_finite(mesh, name):
+    finite = np.isfinite(mesh.positions).all(axis=1)
+    if not finite.all():
+        raise ExportError("Object '{}' has a non-finite (NaN or infinite) coordinate at vertex "
+                          "{}: fix or hide the object".format(name, int(np.flatnonzero(~finite)[0])))
+
+
+@dataclass
+class SceneCounts:
+    """What an export would hold, counted without copying any geometry (the memory guard asks
+    before the export allocates anything)."""
+    mesh_triangles: list   # per unique evaluated mesh (the way export_instanced shares them)
+    mesh_vertices: list
+    instance_mesh: list    # per instance: index into the lists above
+
+    @property
+    def instances(self):
+        return len(self.instance_mesh)
+
+    @property
+    def triangles(self):
+        """Triangles shown: what the flattened export holds."""
+        return int(sum(self.mesh_triangles[m] for m in self.instance_mesh))
+
+    @property
+    def vertices(self):
+        return int(sum(self.mesh_vertices[m] for m in self.instance_mesh))
+
+    @property
+    def repeats(self):
+        return self.instances > len(self.mesh_triangles)
 
 
 def count_scene(depsgraph):
-    """(triangles, vertices) that export_scene would export, counted without copying any
-    geometry (the memory guard asks before the export allocates anything)."""
+    """(triangles, vertices) that export_scene would export (see count_instances)."""
+    counts = count_instances(depsgraph)
+    return counts.triangles, counts.vertices
+
+
+def count_instances(depsgraph):
+    """SceneCounts of the meshes export_instanced would export and the instances of them."""
     view_layer = depsgraph.view_layer
-    counts = {}  # an evaluated mesh shared by several instances is counted once, added per instance
-    triangles = vertices = 0
+    known = {}  # an evaluated mesh shared by several instances is counted once
+    counts = SceneCounts([], [], [])
     for instance in depsgraph.object_instances:
         obj = instance.object
         if obj.type not in MESH_LIKE_TYPES or not _instance_renders(instance, view_layer):
             continue
+        key = None
         if obj.type == "MESH" and obj.data is not None and obj.original.mode != "EDIT":
             key = obj.data.as_pointer()
-            if key not in counts:
-                counts[key] = _mesh_counts(obj.data)
-            count = counts[key]
+            if key in known:
+                counts.instance_mesh.append(known[key])
+                continue
+            count = _mesh_counts(obj.data)
         else:
             try:
                 mesh = obj.to_mesh()
@@ -318,10 +352,14 @@ def count_scene(depsgraph):
                 count = _mesh_counts(mesh) if mesh is not None else (0, 0)
             finally:
                 obj.to_mesh_clear()
-        if count[0]:
-            triangles += count[0]
-            vertices += count[1]
-    return triangles, vertices
+        if not count[0]:
+            continue
+        if key is not None:
+            known[key] = len(counts.mesh_triangles)
+        counts.instance_mesh.append(len(counts.mesh_triangles))
+        counts.mesh_triangles.append(count[0])
+        counts.mesh_vertices.append(count[1])
+    return counts
 
 
 def _mesh_counts(mesh):
@@ -330,49 +368,25 @@ def _mesh_counts(mesh):
     return len(mesh.loop_triangles), len(mesh.vertices)
 
 
-def _instance_mesh(obj, cache, want_normals):
-    """(local mesh arrays, slot materials) of an evaluated object; meshes shared by several
-    instances are copied once."""
+def _instance_mesh(obj, known, want_normals):
+    """(sharing key or None, local MeshArrays, slot materials) of an evaluated object; a mesh
+    already in ``known`` ({key: MeshArrays}) is not read again."""
     # In edit mode the evaluated mesh wraps the edit-mesh and reads as empty: convert it instead.
     if obj.type == "MESH" and obj.data is not None and obj.original.mode != "EDIT":
         slots = _slot_materials(obj, obj.data)
         key = (obj.data.as_pointer(), len(slots))
-        if key not in cache:
-            cache[key] = _mesh_arrays(obj.data, want_normals, len(slots))
-        return cache[key], slots
+        if key in known:
+            return key, known[key], slots
+        return key, _mesh_arrays(obj.data, want_normals, len(slots)), slots
     # Curves, surfaces, text, metaballs, edit-mode meshes: a temporary mesh, freed right after.
     try:
         mesh = obj.to_mesh()
     except RuntimeError:
-        return None, None
+        return None, None, None
     try:
         if mesh is None:
-            return None, None
+            return None, None, None
         slots = _slot_materials(obj, mesh)
-        return _mesh_arrays(mesh, want_normals, len(slots)), slots
+        return None, _mesh_arrays(mesh, want_normals, len(slots)), slots
     finally:
         obj.to_mesh_clear()
-
-
-def _assemble(chunks, objects, materials, lights, smooth_normals, start):
-    diffuse, specular, shininess = materials.arrays()
-    if chunks:
-        vertices = np.concatenate([c[0] for c in chunks])
-        triangles = np.concatenate([c[1] for c in chunks])
-        polygons = np.concatenate([c[2] for c in chunks])
-        triangle_material = np.concatenate([c[3] for c in chunks])
-        normals = np.concatenate([c[4] for c in chunks]) if smooth_normals else None
-        counts = np.array([o.triangle_count for o in objects])
-        triangle_object = np.repeat(np.arange(len(objects), dtype=np.int32), counts)
-    else:
-        vertices = np.zeros((0, 3), np.float32)
-        triangles = np.zeros((0, 3), np.int32)
-        polygons = triangle_material = triangle_object = np.zeros(0, np.int32)
-        normals = np.zeros((0, 3), np.float32) if smooth_normals else None
-    return SceneArrays(
-        vertices=vertices, triangles=triangles, triangle_object=triangle_object,
-        triangle_polygon=polygons, triangle_material=triangle_material.astype(np.int32),
-        material_diffuse=diffuse, material_specular=specular, material_roughness=shininess,
-        vertex_normals=normals, objects=objects, material_names=list(materials.names),
-        lights=np.asarray(lights, np.float32).reshape(-1, 3),
-        seconds=time.perf_counter() - start)

@@ -14,7 +14,9 @@ EXPORT_BYTES_PER_VERTEX = 2 * 12
 EXPORT_BYTES_PER_NORMAL = 2 * 12
 
 REMEDY = ("render fewer objects (hide some from render, or use fewer or smaller instances), lower "
-          "the meshes' resolution (Decimate, fewer subdivision levels), or close other programs")
+          "the meshes' resolution (Decimate, fewer subdivision levels), set Instancing to Auto "
+          "(Build Settings: each repeated mesh is stored once), choose the Draft preset (a "
+          "coarser tree), or close other programs")
 
 
 def size_text(n_bytes):
@@ -48,12 +50,32 @@ def build_memory_bytes(kdcast, triangles, vertices, *, smooth_normals=False, thr
     return export + kdcast.estimate_build_memory(triangles, vertices, threads=threads)
 
 
+# An instanced export keeps each unique mesh once (as above) and, per instance, its matrix, its
+# material slots and its object record in Python (measured about 1 kB) and the native copy.
+EXPORT_BYTES_PER_INSTANCE = 1500
+
+
+def instanced_memory_bytes(kdcast, mesh_triangles, mesh_vertices, instances, *,
+                           smooth_normals=False, threads=None):
+    """Peak bytes of exporting and building a two-level tree (kdcast.InstanceTree) of these
+    unique meshes and instances."""
+    triangles, vertices = sum(mesh_triangles), sum(mesh_vertices)
+    export = (EXPORT_BYTES_PER_TRIANGLE * triangles + EXPORT_BYTES_PER_VERTEX * vertices
+              + (EXPORT_BYTES_PER_NORMAL * vertices if smooth_normals else 0)
+              + EXPORT_BYTES_PER_INSTANCE * instances)
+    return export + kdcast.estimate_build_memory(list(mesh_triangles), list(mesh_vertices),
+                                                 instances=instances, threads=threads)
+
+
 def check(kdcast, triangles, vertices, *, smooth_normals=False, threads=None, available=None,
-          available_means="is free"):
+          available_means="is free", needed=None):
     """Raise MemoryGuardError when the build's estimate exceeds ``available`` bytes (None: the
     system's available memory; unknown: no check). ``available_means`` says what the limit is in
-    the message. Returns (needed, available) bytes."""
-    needed = build_memory_bytes(kdcast, triangles, vertices, smooth_normals=smooth_normals, threads=threads)
+    the message; ``needed`` (bytes) replaces the flattened build's estimate, e.g. an instanced
+    one (instanced_memory_bytes). Returns (needed, available) bytes."""
+    if needed is None:
+        needed = build_memory_bytes(kdcast, triangles, vertices, smooth_normals=smooth_normals,
+                                    threads=threads)
     if available is None:
         available = available_memory_bytes()
     if available is not None and needed > available:

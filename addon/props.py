@@ -147,6 +147,13 @@ class KDCAST_PG_settings(bpy.types.PropertyGroup):
     leaf_size: IntProperty(
         name="Leaf Size", description=_doc("leaf_size"), soft_max=1024,
         update=_preset_setting_changed, **_STILL, **number_options(_kdcast, "leaf_size"))
+    instancing: EnumProperty(
+        name="Instancing", description="How repeated geometry (linked duplicates, collection "
+                                       "and geometry-nodes instances, particles) is modelled",
+        items=(("AUTO", "Auto", "Each unique mesh is stored once and every instance costs a "
+                                "transform (a two-level tree), whenever some geometry repeats"),
+               ("OFF", "Off", "Every instance's triangles are copied into one world-space tree")),
+        default="AUTO", **_STILL)
     threads_mode: EnumProperty(
         name="Threads", description="Worker threads for the build, the preview and the queries",
         items=_mode_items("All Cores", "Every core of this machine"), default=AUTO, **_STILL)

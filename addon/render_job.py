@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import build_params, camera, cost_view
+from .instanced_arrays import InstancedArrays
 
 # The Shading setting: its name (the enum item is the name upper-cased; reports and scripts use
 # the name) -> kdcast.render keyword arguments.
@@ -104,6 +105,8 @@ class RenderJob:
     cost: str = "NODES"                 # the Cost shading's Counter item
     cost_range: "tuple | None" = None   # None: 0 .. the 99th percentile
     counts: object = None               # kdcast.RenderCounts of the last Cost render
+    route: "str | None" = None          # what it traces when not plain: "two-level kd-tree", ...
+    tree_stats: "dict | None" = None    # the traced tree's stats when not the session's
 
     @property
     def pixels(self):
@@ -162,16 +165,40 @@ class RenderJob:
         return Prediction(seconds * frame.pixels / probe_pixels, probe_pixels, seconds)
 
 
-def prepare(kdcast, settings, frame, view, state, accelerator):
-    """The RenderJob of the settings over the session ``state``'s arrays and ``accelerator``."""
-    arrays = state.arrays
+# An InstanceTree traces with the watertight test only, and counts no per-ray work.
+INSTANCED_INTERSECTOR = "WATERTIGHT"
+
+
+def needs_flat_scene(settings):
+    """Why a preview with these settings cannot trace an InstanceTree (then it traces the
+    flattened scene), or None."""
+    if settings.accelerator != "KDTREE":
+        return "the linear list tests the flattened scene's triangles"
+    if shading_name(settings.shading) == "cost":
+        return "the cost view counts a single-level tree's work"
+    return None
+
+
+def prepare(kdcast, settings, frame, view, state, accelerator, *, arrays=None, route=None,
+            tree_stats=None):
+    """The RenderJob of the settings over ``arrays`` (default: the session ``state``'s) and
+    ``accelerator``; InstancedArrays with an InstanceTree render as a kdcast.InstanceScene."""
+    arrays = state.arrays if arrays is None else arrays
+    intersector = settings.intersector
+    if isinstance(arrays, InstancedArrays):
+        meshes, keywords = arrays.instance_scene_arguments()
+        scene = kdcast.InstanceScene(meshes, **keywords)
+        intersector = INSTANCED_INTERSECTOR
+    else:
+        scene = kdcast.Scene(**arrays.scene_kwargs())
     return RenderJob(
-        kdcast=kdcast, scene=kdcast.Scene(**arrays.scene_kwargs()), accelerator=accelerator,
+        kdcast=kdcast, scene=scene, accelerator=accelerator,
         accelerator_name=settings.accelerator, view=view, frame=frame,
         light=camera.light_position(arrays.lights, view), shading=settings.shading,
         smooth_normals=settings.smooth_normals, threads=build_params.threads(settings),
-        intersector=settings.intersector, shadow_offset=settings.shadow_offset,
-        tone=getattr(settings, "tone", "CLIP"), cost=getattr(settings, "cost_counter", "NODES"), cost_range=cost_view.cost_range(settings))
+        intersector=intersector, shadow_offset=settings.shadow_offset,
+        tone=getattr(settings, "tone", "CLIP"), cost=getattr(settings, "cost_counter", "NODES"),
+        cost_range=cost_view.cost_range(settings), route=route, tree_stats=tree_stats)
 
 
 def record(state, job, seconds):
@@ -188,7 +215,8 @@ def record(state, job, seconds):
     state.view_source = job.view.source
     # The last Cost render's numbers (the panel's legend, the report); other shadings clear them.
     state.cost_counts = job.counts
-    state.cost = (cost_view.summary(job.counts, state.stats, job.accelerator_name,
+    state.render_route = job.route
+    state.cost = (cost_view.summary(job.counts, job.tree_stats or state.stats, job.accelerator_name,
                                     range_given=job.cost_range is not None)
                   if job.counts is not None else None)
     return fps

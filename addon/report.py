@@ -18,6 +18,9 @@ from .render_job import shading_name
 
 STAT_KEYS = ("triangles", "nodes", "leaves", "empty_leaves", "references", "min_depth",
              "max_depth", "sah_cost", "memory_bytes", "build_seconds")
+# An instanced scene's numbers (tree_build.TreeBuild.store adds them; None for a flattened tree).
+INSTANCE_KEYS = ("instances", "meshes", "unique_triangles", "shown_triangles", "tree_instances",
+                 "top_level_seconds", "update")
 REPORT_TEXT_NAME = "kdcast Report"
 
 
@@ -65,6 +68,11 @@ def build_report(context):
     }
     for key in STAT_KEYS:
         report[key] = stats.get(key)
+    report["instancing"] = (None if not stats else
+                            "two-level" if stats.get("instances") is not None else "flattened")
+    report["instancing_setting"] = settings.instancing.lower()
+    for key in INSTANCE_KEYS:
+        report[key] = stats.get(key)
     report.update({
         "build_parameters": dict(state.build_settings) or None,
         "width": state.width,
@@ -82,6 +90,8 @@ def build_report(context):
         # None means "all cores": report the number that actually ran.
         "threads": _threads_run(module, threads),
         "view": state.view_source,
+        # What the last preview traced, where not the session's tree itself.
+        "render_route": state.render_route,
         # The last Cost render's per-pixel numbers (None after any other shading).
         "cost_view": state.cost,
         "sweep_steps": steps,
@@ -107,13 +117,18 @@ def to_markdown(report):
                  _cell(report.get("kdcast_version")), report.get("date"),
                  report.get("machine"), _cell(report.get("threads"))), "",
              "## Tree", "", "| statistic | value |", "|---|---|"]
-    for key in ("objects",) + STAT_KEYS + ("export_seconds",):
+    for key in ("objects",) + STAT_KEYS + ("export_seconds", "instancing"):
         lines.append("| {} | {} |".format(key.replace("_", " "), _cell(report.get(key))))
+    if report.get("instancing") == "two-level":
+        for key in INSTANCE_KEYS:
+            lines.append("| {} | {} |".format(key.replace("_", " "), _cell(report.get(key))))
     lines += ["", "## Preview", "",
               "{} × {} image, {} pixel(s) traced, {} shading{}.".format(
                   _cell(report.get("width")), _cell(report.get("height")),
                   _cell(report.get("pixels")), _cell(report.get("shading")),
                   ", smooth normals" if report.get("smooth_normals") else ""), "",
+              *(["Traced through: {}.".format(report["render_route"]), ""]
+                if report.get("render_route") else []),
               "| accelerator | seconds per frame | FPS |", "|---|---|---|",
               "| kd-tree | {} | {} |".format(_cell(report.get("render_seconds_kdtree")),
                                            _cell(report.get("fps_kdtree"))),

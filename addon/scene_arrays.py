@@ -63,7 +63,7 @@ class SceneArrays:
 
     def same_geometry(self, other):
         """True when ``other`` has identical vertices and triangles (a built tree stays valid)."""
-        return (other is not None and self.vertices.shape == other.vertices.shape
+        return (isinstance(other, SceneArrays) and self.vertices.shape == other.vertices.shape
                 and self.triangles.shape == other.triangles.shape
                 and np.array_equal(self.triangles, other.triangles)
                 and np.array_equal(self.vertices, other.vertices))
@@ -74,7 +74,7 @@ class SceneArrays:
         Collision detection excludes that object's own triangles, so a tree built over ``other``
         still answers correctly for everything else.
         """
-        if other is None or self.vertices.shape != other.vertices.shape \
+        if not isinstance(other, SceneArrays) or self.vertices.shape != other.vertices.shape \
                 or self.triangles.shape != other.triangles.shape \
                 or len(self.objects) != len(other.objects):
             return False

@@ -5,18 +5,27 @@ copies), and the tree is rebuilt only when the scene, the geometry or the build 
 from the last build (tree_build.stale_reason says which).
 """
 
+import time
+
 from . import build_params, native, session
 from .errors import UserError
-from .export import export_scene, rendered_objects
-from .tree_build import TreeBuild, fits_all_but, stale_reason
+from .export import export_instanced, rendered_objects
+from .tree_build import TreeBuild, fits_all_but, only_moved, stale_reason
 
 NO_TRIANGLES = ("the scene has no visible mesh triangles (hidden, non-render and kdcast's own "
                 "objects are left out): add a mesh or show one")
 
 
-def export(context, *, smooth_normals=False):
-    """The scene as SceneArrays, as a render of the context's view layer would see it."""
-    return export_scene(context.evaluated_depsgraph_get(), smooth_normals=smooth_normals)
+def export(context, *, smooth_normals=False, flat=False):
+    """The scene as a render of the context's view layer would see it: InstancedArrays when the
+    Instancing setting is Auto and some geometry repeats, else (or with ``flat``) world-space
+    SceneArrays."""
+    start = time.perf_counter()
+    arrays = export_instanced(context.evaluated_depsgraph_get(), smooth_normals=smooth_normals)
+    if flat or context.scene.kdcast.instancing == "OFF" or not arrays.repeats:
+        arrays = arrays.flatten()
+    arrays.seconds = time.perf_counter() - start
+    return arrays
 
 
 def export_to_build(context):
@@ -33,9 +42,12 @@ def prepare_build(context, arrays):
     """A TreeBuild of ``arrays`` with the scene's build settings (run it anywhere); it also
     remembers which objects the scene rendered, so that later additions and deletions show."""
     kdcast = native.require("tree")
-    build = TreeBuild(kdcast, arrays, build_params.kdtree_arguments(context.scene.kdcast),
-                      context.scene.name)
+    settings = context.scene.kdcast
+    build = TreeBuild(kdcast, arrays, build_params.kdtree_arguments(settings), context.scene.name)
     build.scene_objects = rendered_objects(context.view_layer)
+    state = session.state()
+    if only_moved(state, context.scene.name, build_params.tree_key(settings), arrays):
+        build.moved_tree = state.tree
     return build
 
 

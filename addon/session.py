@@ -15,6 +15,11 @@ class SessionState:
     arrays: object = None          # scene_arrays.SceneArrays the tree was built from
     tree: object = None            # kdcast.KdTree
     brute: object = None           # kdcast.BruteForce over the same arrays, built on demand
+    # An instanced scene (tree is a kdcast.InstanceTree, arrays InstancedArrays) flattened, and a
+    # single-level tree over it, on demand: the linear list and the cost view trace those.
+    flat_arrays: object = None
+    flat_tree: object = None
+    render_route: "str | None" = None  # what the last preview traced (report, panel)
     stats: dict = field(default_factory=dict)
     export_seconds: "float | None" = None
     build_settings: dict = field(default_factory=dict)

@@ -7,7 +7,12 @@ renders), and ``store``d into the session on the main thread.
 
 import time
 
+from .instanced_arrays import InstancedArrays
 from .readable import count, duration
+
+# InstanceTree takes the cost settings of KdTree's that shape its top level; max_depth there is
+# the mesh trees' (the top level's automatic depth follows the instance count).
+TOP_LEVEL_ARGUMENTS = ("traversal_cost", "intersection_cost", "empty_bonus", "threads")
 
 
 class TreeBuild:
@@ -17,23 +22,61 @@ class TreeBuild:
         self.arguments = arguments    # build_params.kdtree_arguments(settings)
         self.scene_name = scene_name
         self.scene_objects = None     # names of the objects rendered (export.rendered_objects)
+        self.moved_tree = None        # an InstanceTree whose instances only moved: update() it
+
+    @property
+    def instanced(self):
+        return isinstance(self.arrays, InstancedArrays)
 
     def run(self, progress=None):
-        """(kdcast.KdTree, wall seconds); ``progress(fraction)`` returning False cancels it."""
+        """(kdcast.KdTree or kdcast.InstanceTree, wall seconds); ``progress(fraction)``
+        returning False cancels it."""
         start = time.perf_counter()
-        extra = {} if progress is None else dict(progress=progress)
-        tree = self.kdcast.KdTree(self.arrays.vertices, self.arrays.triangles, **self.arguments,
-                                  **extra)
+        if self.moved_tree is not None:
+            tree = self.moved_tree
+            tree.update(self.arrays.native_matrices(), **_progress(progress))
+        elif self.instanced:
+            tree = self._instance_tree(progress)
+        else:
+            tree = self.kdcast.KdTree(self.arrays.vertices, self.arrays.triangles,
+                                      **self.arguments, **_progress(progress))
         return tree, time.perf_counter() - start
+
+    def _instance_tree(self, progress):
+        """Every mesh part's KdTree in object space, then the top level over the instances; the
+        progress is shared by triangle count (the top level's is the last 5 %)."""
+        parts = self.arrays.part_arrays()
+        total = max(1, sum(len(triangles) for _, triangles, _ in parts))
+        meshes, done = [], 0
+        for vertices, triangles, _ in parts:
+            share = 0.95 * len(triangles) / total
+            base = 0.95 * done / total
+            extra = {} if progress is None else dict(
+                progress=lambda f, base=base, share=share: progress(base + share * f))
+            meshes.append(self.kdcast.KdTree(vertices, triangles, **self.arguments, **extra))
+            done += len(triangles)
+        top = {k: self.arguments[k] for k in TOP_LEVEL_ARGUMENTS if k in self.arguments}
+        extra = {} if progress is None else dict(progress=lambda f: progress(0.95 + 0.05 * f))
+        return self.kdcast.InstanceTree(meshes, self.arrays.native.instance_part,
+                                        self.arrays.native_matrices(), **top, **extra)
 
     def store(self, state, tree, seconds):
         """Make ``tree`` the session's tree; earlier renders no longer describe it."""
         state.scene_name = self.scene_name
         state.arrays = self.arrays
         state.tree = tree
-        state.brute = None
+        state.brute = state.flat_arrays = state.flat_tree = None
         state.stats = dict(tree.stats)
-        state.stats.setdefault("build_seconds", seconds)
+        if self.instanced:
+            state.stats.update(self.arrays.counts(), tree_instances=tree.stats["instances"])
+            state.stats["triangles"] = self.arrays.triangle_count
+        if self.instanced:  # the tree's own is its top level's; the build made every mesh's too
+            state.stats["top_level_seconds"] = state.stats.get("build_seconds")
+            state.stats["build_seconds"] = seconds
+        else:
+            state.stats.setdefault("build_seconds", seconds)
+        state.stats["update"] = ("top level only, in {}".format(duration(seconds))
+                                 if self.moved_tree is not None else None)
         state.build_settings = {k: v for k, v in self.arguments.items() if k != "threads"}
         state.threads = self.arguments.get("threads")
         state.export_seconds = self.arrays.seconds
@@ -44,9 +87,18 @@ class TreeBuild:
 def stats_summary(stats):
     """One line about a built tree (kdcast.KdTree.stats), for the Info report: the panel writes
     the same numbers the same way (readable)."""
-    return "{} triangles, {} nodes, {} leaves, depth {}-{}, built in {}".format(
+    line = "{} triangles, {} nodes, {} leaves, depth {}-{}, built in {}".format(
         count(stats["triangles"]), count(stats["nodes"]), count(stats["leaves"]),
         stats["min_depth"], stats["max_depth"], duration(stats["build_seconds"]))
+    if stats.get("instances") is None:
+        return line
+    return "{} instances of {} meshes ({} triangles stored), top level: {}{}".format(
+        count(stats["instances"]), count(stats["meshes"]), count(stats["unique_triangles"]), line,
+        "; objects moved: " + stats["update"] if stats.get("update") else "")
+
+
+def _progress(progress):
+    return {} if progress is None else dict(progress=progress)
 
 
 def stale_reason(state, scene_name, key, arrays):
@@ -63,6 +115,14 @@ def stale_reason(state, scene_name, key, arrays):
     return None
 
 
+def only_moved(state, scene_name, key, arrays):
+    """True when the session's InstanceTree fits ``arrays`` but for the instances' transforms
+    (then InstanceTree.update rebuilds its top level only)."""
+    return (isinstance(arrays, InstancedArrays) and state.tree is not None
+            and hasattr(state.tree, "update") and state.scene_name == scene_name
+            and state.build_settings == key and arrays.only_moved(state.arrays))
+
+
 def fits_all_but(state, scene_name, key, arrays, name):
     """True when the session's tree is right for every triangle except the plain object ``name``'s
     (collision detection leaves that object's own triangles out, so it may have moved)."""
@@ -70,8 +130,31 @@ def fits_all_but(state, scene_name, key, arrays, name):
             and state.build_settings == key and arrays.same_geometry_except(state.arrays, name))
 
 
+def flattened(state):
+    """The session's scene as world-space SceneArrays (an instanced scene flattened once per
+    tree): what the linear list, the cost view and the collisions trace."""
+    if not isinstance(state.arrays, InstancedArrays):
+        return state.arrays
+    if state.flat_arrays is None:
+        state.flat_arrays = state.arrays.flatten()
+    return state.flat_arrays
+
+
+def flat_tree(kdcast, state):
+    """A single-level KdTree over the flattened scene, with the session's build settings: the
+    session's own tree unless that is an InstanceTree (then built once per tree)."""
+    if not isinstance(state.arrays, InstancedArrays):
+        return state.tree
+    if state.flat_tree is None:
+        arrays = flattened(state)
+        state.flat_tree = kdcast.KdTree(arrays.vertices, arrays.triangles, **state.build_settings,
+                                        threads=state.threads)
+    return state.flat_tree
+
+
 def brute_force(kdcast, state):
-    """The linear list over the session's arrays (built once per tree)."""
+    """The linear list over the session's (flattened) arrays (built once per tree)."""
     if state.brute is None:
-        state.brute = kdcast.BruteForce(state.arrays.vertices, state.arrays.triangles)
+        arrays = flattened(state)
+        state.brute = kdcast.BruteForce(arrays.vertices, arrays.triangles)
     return state.brute

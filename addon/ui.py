@@ -13,6 +13,7 @@ import bpy
 
 from . import collisions, cost_legend, cost_view, native, readable, render_job, session, status
 from .build_params import FIXED
+from .memory_guard import size_text
 from .render_job import CUSTOM_SIZE
 
 # Roughly the width of one character of the interface font at UI scale 1, and the margins a
@@ -77,12 +78,23 @@ class KDCAST_PT_main(_KdtreePanel, bpy.types.Panel):
         if stats:
             column = layout.column(align=True)
             column.active = current
-            column.label(text="{} triangles".format(readable.count(stats.get("triangles"))))
+            if stats.get("instances") is not None:
+                column.label(text="{} instances of {} meshes".format(
+                    readable.count(stats["instances"]), readable.count(stats["meshes"])))
+                column.label(text="{} triangles shown, {} stored".format(
+                    readable.count(stats.get("triangles")),
+                    readable.count(stats.get("unique_triangles"))))
+            else:
+                column.label(text="{} triangles".format(readable.count(stats.get("triangles"))))
             column.label(text="{} nodes, {} leaves".format(readable.count(stats.get("nodes")),
                                                            readable.count(stats.get("leaves"))))
             column.label(text="Depth {} – {}".format(stats.get("min_depth"),
                                                      stats.get("max_depth")))
             column.label(text="Built in {}".format(readable.duration(stats.get("build_seconds"))))
+            if stats.get("instances") is not None:
+                column.label(text="{} in memory".format(size_text(stats.get("memory_bytes") or 0)))
+            if stats.get("update"):
+                column.label(text="Objects moved: " + stats["update"])
         else:
             layout.label(text="No tree built yet", icon="INFO")
 
@@ -110,6 +122,7 @@ class KDCAST_PT_build_settings(_NeedsNative, bpy.types.Panel):
         _mode_and_number(column, settings, "max_depth_mode", "max_depth")
         column.prop(settings, "leaf_size")
         column.prop(settings, "clip")
+        column.prop(settings, "instancing")
 
 
 class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):

@@ -3,7 +3,7 @@
     blender -b [scene.blend] --factory-startup --python-exit-code 1 -P blender_scripts/kdcast_run.py \\
         -- --out DIR [--goal N] [--shading simple|shadows|brdf|cost] [--cost nodes|leaves|tests|sah] \\
            [--cost-top X] [--smooth] [--width W --height H] [--region-size 201] [--threads N] \\
-           [--no-brute] [--boxes] [--max-memory-gb GB]
+           [--no-brute] [--boxes] [--max-memory-gb GB] [--instancing auto|off]
 
 Without a .blend the built-in GOAL scene is used (--goal, default 10000). Writes DIR/preview.png,
 DIR/report.json, DIR/report.md and, with --boxes, DIR/scene.blend (the scene with the tree's boxes
@@ -13,7 +13,9 @@ DIR/cost_legend.png (the colour bar and the counts at its ends) and DIR/cost_cou
 per-pixel counts); its per-pixel statistics and the SAH cost predicted and measured go to the
 report ("cost_view"). Any failure prints "kdcast_run: error: ..." and exits with status 1; so does
 a scene whose build is estimated to need more memory than is free (or than --max-memory-gb),
-before anything is exported or built.
+before anything is exported or built. --instancing auto (the default) stores each repeated mesh
+once in a two-level tree whenever some geometry repeats (the report gives instances, meshes,
+unique and shown triangles); off copies every instance's triangles into one tree.
 """
 
 import argparse
@@ -77,6 +79,9 @@ def parse_arguments(argv):
     parser.add_argument("--max-memory-gb", type=positive_float, default=None,
                         help="refuse to build when the estimated peak memory exceeds this many GB "
                              "(default: the memory the system has available)")
+    parser.add_argument("--instancing", choices=("auto", "off"), default="auto",
+                        help="auto: a two-level tree (each unique mesh once) whenever some "
+                             "geometry repeats; off: every instance flattened (default auto)")
     return parser.parse_args(argv)
 
 
@@ -105,12 +110,19 @@ def guard_memory(args, kdcast):
     """Refuse (HeadlessError) a build whose estimated peak memory exceeds what is free, before the
     export or the build allocates anything; returns the numbers for the report."""
     guard = headless.addon_module("memory_guard")
-    triangles, vertices = headless.addon_module("export").count_scene(bpy.context.evaluated_depsgraph_get())
+    counts = headless.addon_module("export").count_instances(bpy.context.evaluated_depsgraph_get())
+    triangles, vertices = counts.triangles, counts.vertices
     limit = None if args.max_memory_gb is None else args.max_memory_gb * 1e9
     means = "is free" if limit is None else "is allowed (--max-memory-gb)"
+    needed = None
+    if args.instancing == "auto" and counts.repeats:
+        needed = guard.instanced_memory_bytes(kdcast, counts.mesh_triangles, counts.mesh_vertices,
+                                              counts.instances, smooth_normals=args.smooth,
+                                              threads=args.threads)
     try:
         needed, available = guard.check(kdcast, triangles, vertices, smooth_normals=args.smooth,
-                                        threads=args.threads, available=limit, available_means=means)
+                                        threads=args.threads, available=limit, available_means=means,
+                                        needed=needed)
     except guard.MemoryGuardError as exc:
         raise HeadlessError(str(exc)) from exc
     return {"memory_estimate_bytes": needed, "memory_available_bytes": available,
@@ -121,6 +133,12 @@ def measure_brute(args, settings):
     """(fps or None, status line, details) for the linear list, measured or skipped with a reason."""
     if args.no_brute:
         return None, "skipped: --no-brute given", {}
+    settings.accelerator = "BRUTE"
+    refusal = headless.addon_module("preview").flat_memory_refusal(
+        headless.require_native(), headless.session_state(), settings)
+    settings.accelerator = "KDTREE"
+    if refusal is not None:
+        return None, "skipped: " + refusal, {}
     estimate, probe_pixels, probe_seconds = headless.estimate_brute_seconds(settings)
     details = {"brute_probe_pixels": probe_pixels, "brute_probe_seconds": probe_seconds,
                "brute_estimated_seconds": estimate}
@@ -150,6 +168,7 @@ def run(args):
     settings = headless.configure(scene, shading=args.shading, smooth=args.smooth, width=args.width,
                                   height=args.height, region_size=args.region_size,
                                   threads=args.threads, cost=args.cost, cost_top=args.cost_top)
+    settings.instancing = args.instancing.upper()
 
     headless.run_operator("build_tree")
     fps_brute, brute_status, brute_details = measure_brute(args, settings)
@@ -218,6 +237,10 @@ def main():
         report["triangles"], report["nodes"], report["leaves"], report["min_depth"],
         report["max_depth"], report["build_seconds"]))
     fps_brute = "{:.3g}".format(report["fps_brute"]) if report["fps_brute"] else report["brute_status"]
+    if report.get("instancing") == "two-level":
+        print("kdcast_run: two-level tree: {} instances of {} meshes, {} triangles stored, {} shown, "
+              "{:.3g} MB".format(report["instances"], report["meshes"], report["unique_triangles"],
+                                 report["shown_triangles"], report["memory_bytes"] / 1e6))
     print("kdcast_run: {} pixels: {:.3g} FPS with the kd-tree, without it: {}".format(
         report["pixels"], report["fps_kdtree"], fps_brute))
     cost = report.get("cost_view")

@@ -17,7 +17,8 @@ PACKAGE = "kdcast_addon"
 
 # Modules of addon/ that must run without Blender.
 BPY_FREE = ("background", "build_params", "camera", "cost_view", "errors", "memory_guard", "native",
-            "readable", "render_job", "scene_arrays", "tone_curve", "tree_boxes", "tree_build")
+            "instanced_arrays", "readable", "render_job", "scene_arrays", "tone_curve", "tree_boxes",
+            "tree_build")
 
 
 def _install_package():

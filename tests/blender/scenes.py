@@ -127,3 +127,72 @@ def the_scene():
     update()
     return dict(floor=floor, box=box, ball=ball, camera=cam, light=light)
 
+
+
+# ----------------------------------------------------------------------------------------------
+# Instanced scenes (repeated geometry)
+
+def _geometry_nodes_group(name):
+    """An empty geometry-nodes group with a Geometry input and output (4.0 moved them to
+    tree.interface)."""
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    if hasattr(tree, "interface"):
+        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    else:
+        tree.inputs.new("NodeSocketGeometry", "Geometry")
+        tree.outputs.new("NodeSocketGeometry", "Geometry")
+    return tree
+
+
+def gn_scatter(name, instanced, points, scale=0.5, location=(0.0, 0.0, 0.0),
+               rotation=(0.0, 0.0, 0.0), object_scale=(1.0, 1.0, 1.0)):
+    """An object whose geometry nodes put an instance of ``instanced`` (Object Info) on each of
+    ``points`` (its own vertices), scaled by ``scale``; the object's own transform moves them
+    all (rotated, non-uniformly scaled)."""
+    carrier = mesh_object(name, points, [], location)
+    carrier.rotation_euler = rotation
+    carrier.scale = object_scale
+    tree = _geometry_nodes_group(name + " Scatter")
+    nodes, links = tree.nodes, tree.links
+    group_in, group_out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    to_points = nodes.new("GeometryNodeMeshToPoints")
+    on_points = nodes.new("GeometryNodeInstanceOnPoints")
+    info = nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = instanced
+    info.transform_space = "ORIGINAL"
+    links.new(group_in.outputs[0], to_points.inputs[0])
+    links.new(to_points.outputs[0], on_points.inputs["Points"])
+    links.new(info.outputs["Geometry"], on_points.inputs["Instance"])
+    on_points.inputs["Scale"].default_value = (scale, scale, scale)
+    links.new(on_points.outputs[0], group_out.inputs[0])
+    carrier.modifiers.new("Scatter", "NODES").node_group = tree
+    return carrier
+
+
+def source_collection(name, *objects):
+    """A collection holding ``objects``, excluded from the view layer (only its instances show)."""
+    collection = bpy.data.collections.new(name)
+    bpy.context.scene.collection.children.link(collection)
+    for obj in objects:
+        for user in list(obj.users_collection):
+            user.objects.unlink(obj)
+        collection.objects.link(obj)
+    bpy.context.view_layer.layer_collection.children[name].exclude = True
+    return collection
+
+
+def collection_instance(name, collection, location=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0),
+                        scale=(1.0, 1.0, 1.0)):
+    empty = link(bpy.data.objects.new(name, None))
+    empty.instance_type = "COLLECTION"
+    empty.instance_collection = collection
+    empty.location, empty.rotation_euler, empty.scale = location, rotation, scale
+    return empty
+
+
+def linked_duplicate(obj, name, location, rotation=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0)):
+    """Alt+D: a new object sharing ``obj``'s mesh (and so its materials)."""
+    copy = link(bpy.data.objects.new(name, obj.data))
+    copy.location, copy.rotation_euler, copy.scale = location, rotation, scale
+    return copy

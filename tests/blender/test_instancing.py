@@ -1,0 +1,269 @@
+"""Instanced scenes: each unique mesh exported once, a two-level tree (kdcast.InstanceTree), and
+every result equal to the flattened scene's (Instancing Off) up to float rounding."""
+
+import json
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+from conftest import require_feature
+
+WIDTH, HEIGHT = 96, 72
+
+
+def _floor_and_camera():
+    floor = scenes.grid("Floor", cells=12)
+    scenes.assign(floor, scenes.principled_material("Grey", (0.6, 0.6, 0.6)))
+    scenes.camera(location=(0.5, -9.0, 6.0), target=(0.0, 0.0, 0.3))
+    scenes.point_light(location=(2.0, -3.0, 6.0))
+
+
+def collection_instances():
+    """A collection of a two-material box and a sphere, shown four times: rotated, scaled
+    non-uniformly, mirrored."""
+    box = scenes.cube("Box", size=0.8, location=(0.0, 0.0, 0.4))
+    box.data.materials.append(scenes.principled_material("Red", (0.8, 0.1, 0.1), roughness=0.3))
+    box.data.materials.append(scenes.principled_material("Blue", (0.1, 0.2, 0.8)))
+    box.data.polygons[0].material_index = 1
+    box.data.polygons[3].material_index = 1
+    ball = scenes.uv_sphere("Ball", radius=0.35, location=(0.6, 0.5, 0.35))
+    scenes.assign(ball, scenes.principled_material("Green", (0.1, 0.7, 0.2), roughness=0.6))
+    collection = scenes.source_collection("Props", box, ball)
+    scenes.collection_instance("Props A", collection, location=(-2.5, 0.0, 0.0))
+    scenes.collection_instance("Props B", collection, location=(0.0, 1.0, 0.0),
+                               rotation=(0.0, 0.0, 0.7), scale=(1.4, 0.8, 1.1))
+    scenes.collection_instance("Props C", collection, location=(2.5, -0.5, 0.0),
+                               scale=(-1.0, 1.0, 1.0))
+    scenes.collection_instance("Props D", collection, location=(1.0, 2.5, 0.5),
+                               rotation=(0.4, 0.3, 0.0))
+    _floor_and_camera()
+
+
+def gn_scatter():
+    """A geometry-nodes Instance on Points of a sphere, on a rotated, squashed carrier."""
+    ball = scenes.uv_sphere("Pebble", radius=0.5, segments=12, rings=6, location=(0.0, 0.0, 20.0))
+    scenes.assign(ball, scenes.principled_material("Green", (0.1, 0.7, 0.2)))
+    ball.hide_render = True  # only its instances show
+    ball.hide_set(True)
+    points = [(x, y, 0.3) for x in np.linspace(-3, 3, 5) for y in np.linspace(-2, 2, 4)]
+    scenes.gn_scatter("Scatter", ball, points, scale=0.6, rotation=(0.1, 0.0, 0.5),
+                      object_scale=(1.0, 1.3, 0.8))
+    _floor_and_camera()
+
+
+def linked_duplicates():
+    """One mesh object and three Alt+D copies (one mirrored), one copy with its own modifier."""
+    box = scenes.cube("Crate", size=1.0, location=(-2.0, 0.0, 0.5))
+    scenes.assign(box, scenes.principled_material("Red", (0.8, 0.1, 0.1), roughness=0.3))
+    scenes.linked_duplicate(box, "Crate.001", (0.0, 0.5, 0.6), rotation=(0.0, 0.0, 0.6))
+    scenes.linked_duplicate(box, "Crate.002", (2.0, -0.5, 0.5), scale=(1.0, -1.5, 1.0))
+    own = scenes.linked_duplicate(box, "Crate.003", (0.5, 2.5, 0.5))
+    own.modifiers.new("Bevel", "BEVEL")  # its own evaluated mesh: not an instance of the others
+    _floor_and_camera()
+
+
+def vertex_instances():
+    """Vertex instancing: a cube on each vertex of a (mirrored) parent."""
+    parent = scenes.mesh_object("Dots", [(-2, 0, 0.5), (0, 1, 0.5), (2, -1, 0.8)], [])
+    parent.instance_type = "VERTS"
+    parent.scale = (1.0, -1.0, 1.0)
+    child = scenes.cube("Dice", size=0.6)
+    scenes.assign(child, scenes.principled_material("Blue", (0.1, 0.2, 0.8)))
+    child.parent = parent
+    _floor_and_camera()
+
+
+SCENES = {"collection": collection_instances, "geometry nodes": gn_scatter,
+          "linked duplicates": linked_duplicates, "vertex instancing": vertex_instances}
+
+
+@pytest.fixture
+def settings(addon):
+    require_feature(addon, "render")
+    settings = bpy.context.scene.kdcast
+    settings.resolution_x, settings.resolution_y = WIDTH, HEIGHT
+    settings.tone = "CLIP"
+    return settings
+
+
+def render(settings, instancing, **values):
+    settings.instancing = instancing
+    for key, value in values.items():
+        setattr(settings, key, value)
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+    image = bpy.data.images["kdcast Preview"]
+    pixels = np.empty(WIDTH * HEIGHT * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(HEIGHT, WIDTH, 4)[..., :3].copy()
+
+
+def assert_same_image(instanced, flat):
+    """Equal up to float rounding: the 8-bit images agree but for a few rounding-sensitive
+    pixels (a shadow ray grazing an edge, a value on a level boundary), each by little."""
+    differs = np.any(np.abs(instanced - flat) > 1.5 / 255, axis=2)
+    assert differs.mean() <= 0.005, "{} of {} pixels differ".format(differs.sum(), differs.size)
+    assert np.abs(instanced - flat).mean() < 1e-3
+    assert np.mean(np.any(np.abs(flat - 0.25) > 1e-3, axis=2)) > 0.3  # the scene is in view
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_export_keeps_each_mesh_once_and_flattens_to_the_plain_export(addon, settings, name):
+    SCENES[name]()
+    depsgraph = scenes.update()
+    instanced = addon.export.export_instanced(depsgraph)
+    flat = addon.export.export_scene(depsgraph)
+    assert instanced.repeats and instanced.mesh_count < instanced.instance_count
+    assert instanced.triangle_count == flat.triangle_count
+    assert instanced.unique_triangles < instanced.triangle_count
+    again = instanced.flatten()
+    np.testing.assert_array_equal(again.triangles, flat.triangles)
+    np.testing.assert_allclose(again.vertices, flat.vertices, atol=1e-6)
+    np.testing.assert_array_equal(again.triangle_material, flat.triangle_material)
+    assert [(o.name, o.instancer) for o in again.objects] == [(o.name, o.instancer)
+                                                              for o in flat.objects]
+
+
+def test_the_same_mesh_is_found_in_each_kind(addon, settings):
+    """The sharing key in this Blender: every kind of repeat shares one exported mesh."""
+    collection_instances()
+    arrays = addon.export.export_instanced(scenes.update())
+    names = [o.name for o in arrays.objects]
+    by_name = {n: {int(arrays.instance_mesh[i]) for i, o in enumerate(names) if o == n}
+               for n in names}
+    assert len(by_name["Box"]) == 1 and len(by_name["Ball"]) == 1
+    assert names.count("Box") == 4 and names.count("Ball") == 4
+    assert arrays.mesh_count == 3  # box, ball, floor
+
+
+def test_linked_duplicate_with_its_own_modifier_is_its_own_mesh(addon, settings):
+    linked_duplicates()
+    arrays = addon.export.export_instanced(scenes.update())
+    mesh_of = {o.name: int(m) for o, m in zip(arrays.objects, arrays.instance_mesh)}
+    assert mesh_of["Crate"] == mesh_of["Crate.001"] == mesh_of["Crate.002"]
+    assert mesh_of["Crate.003"] != mesh_of["Crate"]
+
+
+@pytest.mark.parametrize("name", SCENES)
+@pytest.mark.parametrize("shading, smooth", [("SIMPLE", False), ("SHADOWS", False),
+                                             ("BRDF", True)])
+def test_preview_through_the_two_level_tree_equals_the_flattened_one(addon, kdcast, settings,
+                                                                      name, shading, smooth):
+    SCENES[name]()
+    if smooth and name == "geometry nodes":  # see the test below
+        bpy.data.objects["Scatter"].scale = (1.1, 1.1, 1.1)
+    scenes.update()
+    flat = render(settings, "OFF", shading=shading, smooth_normals=smooth)
+    state = addon.session.state()
+    assert isinstance(state.tree, kdcast.KdTree) and state.stats.get("instances") is None
+    instanced = render(settings, "AUTO")
+    state = addon.session.state()
+    assert isinstance(state.tree, kdcast.InstanceTree)
+    assert state.render_route == "two-level kd-tree"
+    assert state.stats["instances"] > state.stats["meshes"]
+    assert_same_image(instanced, flat)
+
+
+def test_smooth_normals_under_a_non_uniform_scale_follow_blender(addon, kdcast, settings):
+    """Smooth shading of a non-uniformly scaled instance interpolates inverse-transpose(L) n
+    unnormalised (as Blender's viewport does), the flattened export unit normals per vertex: a
+    real, small difference on the squashed pebbles (measured: 92 of 6,912 pixels, at most 6 of
+    255 levels), none where the scale is uniform (the test above)."""
+    gn_scatter()
+    scenes.update()
+    flat = render(settings, "OFF", shading="BRDF", smooth_normals=True)
+    instanced = render(settings, "AUTO")
+    level = np.abs(instanced - flat).max(axis=2) * 255
+    assert (level > 1.5).mean() < 0.03 and level.max() <= 10
+    flat_shaded = render(settings, "OFF", smooth_normals=False)
+    assert_same_image(render(settings, "AUTO"), flat_shaded)
+
+
+@pytest.mark.parametrize("accelerator, shading", [("BRUTE", "SIMPLE"), ("KDTREE", "COST")])
+def test_linear_list_and_cost_view_trace_the_flattened_scene(addon, kdcast, settings,
+                                                             accelerator, shading):
+    collection_instances()
+    scenes.update()
+    flat = render(settings, "OFF", accelerator=accelerator, shading=shading)
+    instanced = render(settings, "AUTO")
+    state = addon.session.state()
+    assert isinstance(state.tree, kdcast.InstanceTree)  # the session keeps the two-level tree
+    assert state.render_route.startswith("flattened")
+    np.testing.assert_allclose(instanced, flat, atol=1e-6)
+
+
+def test_a_scene_without_repeats_builds_the_plain_tree(addon, kdcast, settings):
+    scenes.the_scene()
+    bpy.ops.kdcast.build_tree()
+    state = addon.session.state()
+    assert isinstance(state.tree, kdcast.KdTree) and state.stats.get("instances") is None
+
+
+def test_report_gives_instances_meshes_and_triangles(addon, kdcast, settings, tmp_path):
+    gn_scatter()
+    scenes.update()
+    render(settings, "AUTO")
+    settings.report_json_path = str(tmp_path / "report.json")
+    settings.report_markdown_path = str(tmp_path / "report.md")
+    assert bpy.ops.kdcast.write_report() == {"FINISHED"}
+    report = json.loads((tmp_path / "report.json").read_text())
+    arrays = addon.session.state().arrays
+    assert report["instancing"] == "two-level"
+    assert report["instances"] == 21 and report["meshes"] == 2  # 20 pebbles + the floor
+    assert report["shown_triangles"] == report["triangles"] == arrays.flatten().triangle_count
+    assert report["unique_triangles"] == sum(len(m.triangles) for m in arrays.meshes)
+    assert report["memory_bytes"] > 0
+    markdown = (tmp_path / "report.md").read_text()
+    assert "| instances | 21 |" in markdown and "| instancing | two-level |" in markdown
+    render(settings, "OFF")
+    assert bpy.ops.kdcast.write_report() == {"FINISHED"}
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["instancing"] == "flattened" and report["instances"] is None
+
+
+def test_moving_an_instance_updates_only_the_top_level(addon, kdcast, settings):
+    linked_duplicates()
+    scenes.update()
+    first = render(settings, "AUTO")
+    state = addon.session.state()
+    tree = state.tree
+    assert state.stats["update"] is None
+    bpy.data.objects["Crate.001"].location.x += 0.7
+    scenes.update()
+    moved = render(settings, "AUTO")
+    state = addon.session.state()
+    assert state.tree is tree and state.stats["update"].startswith("top level only")
+    assert not np.allclose(moved, first)
+    # The same picture as a fresh build of the moved scene.
+    addon.session.reset()
+    fresh = render(settings, "AUTO")
+    np.testing.assert_allclose(moved, fresh, atol=1e-6)
+    # A change of the geometry itself is a full build again.
+    bpy.data.objects["Crate"].data.vertices[0].co.z += 0.2
+    scenes.update()
+    render(settings, "AUTO")
+    assert addon.session.state().stats["update"] is None
+
+
+def test_a_zero_scale_instance_is_exported_flat(addon, kdcast, settings):
+    """A singular transform (scale 0 on one axis) cannot enter an InstanceTree: that instance
+    is kept as its own world-space mesh, drawn as Blender draws it (a flat shape)."""
+    linked_duplicates()
+    bpy.data.objects["Crate.001"].scale = (1.0, 1.0, 0.0)
+    scenes.update()
+    flat = render(settings, "OFF")
+    instanced = render(settings, "AUTO")
+    assert isinstance(addon.session.state().tree, kdcast.InstanceTree)
+    assert_same_image(instanced, flat)
+
+
+def test_build_tree_reports_the_instances(addon, kdcast, settings):
+    gn_scatter()
+    scenes.update()
+    assert bpy.ops.kdcast.build_tree() == {"FINISHED"}
+    stats = addon.session.state().stats
+    assert stats["instances"] == 21 and stats["unique_triangles"] < stats["triangles"]
+    assert "instances of 2 meshes" in addon.tree_build.stats_summary(stats)
+    assert math.isfinite(stats["build_seconds"])
