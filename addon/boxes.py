@@ -31,8 +31,9 @@ def check_depths(min_depth, max_depth):
         raise UserError("Min Depth ({}) is larger than Max Depth ({})".format(min_depth, max_depth))
 
 
-def show(scene, tree, min_depth, max_depth, leaves_only):
-    """Replace the drawn boxes by ``tree``'s nodes at depths min_depth..max_depth; count them."""
+def show(scene, tree, min_depth, max_depth, leaves_only, matrix=None):
+    """Replace the drawn boxes by ``tree``'s nodes at depths min_depth..max_depth; count them.
+    ``matrix`` (4 x 4): where an instance's mesh tree stands (its boxes are in object space)."""
     check_depths(min_depth, max_depth)
     lower, upper, depth = tree.boxes()
     depth = np.asarray(depth)
@@ -48,6 +49,9 @@ def show(scene, tree, min_depth, max_depth, leaves_only):
     for level in np.unique(depth[chosen]):
         nodes = chosen[depth[chosen] == level]
         vertices, edges = shrunk_wire_boxes(lower[nodes], upper[nodes], depth[nodes])
+        if matrix is not None:
+            m = np.asarray(matrix, np.float64)
+            vertices = (np.asarray(vertices, np.float64) @ m[:3, :3].T + m[:3, 3]).astype(np.float32)
         obj = owned.mesh_object(coll, boxes_object_name(int(level)), vertices, edges=edges,
                                 color=depth_color(int(level), deepest))
         obj.hide_select = True  # clicks go to the scene, not the wireframes

@@ -17,6 +17,7 @@ import numpy as np
 from . import build_params, highlight, native, scene_tree, session
 from .errors import UserError
 from .export import MESH_LIKE_TYPES, updated_objects
+from .instanced_arrays import InstancedArrays
 from .owned import is_owned
 
 COLLISION_OVERLAY = "kdcast Collisions"
@@ -44,6 +45,8 @@ def detect(context, obj):
     kdcast = native.require("collide")
     start = time.perf_counter()
     arrays = scene_tree.export(context)
+    if isinstance(arrays, InstancedArrays):
+        return _detect_in_instances(context, obj, kdcast, arrays, start)
     own = arrays.triangles_of(obj.name)
     if own.size == 0:
         raise UserError("The active object '{}' has no visible triangles (hidden, non-render, "
@@ -58,6 +61,54 @@ def detect(context, obj):
     state.last_collision = dict(object=obj.name, count=int(hits.size),
                                 triangles=hits.astype(np.int32),
                                 **touched_objects(state.arrays, hits),
+                                seconds=time.perf_counter() - start)
+    return state.last_collision
+
+
+def _detect_in_instances(context, obj, kdcast, arrays, start):
+    """detect() on a two-level tree: the query, mapped into each instance whose world box it
+    reaches, against that instance's mesh tree (touching is kept by an affine map); the active
+    object's own instances are left out."""
+    own = [i for i, o in enumerate(arrays.objects) if o.name == obj.name and not o.is_instance]
+    if not own:
+        raise UserError("The active object '{}' has no visible triangles (hidden, non-render, "
+                        "or no faces)".format(obj.name))
+    state = scene_tree.current(context, arrays=arrays)
+    query = np.concatenate([arrays.world_triangles(i, np.arange(len(
+        arrays.meshes[arrays.instance_mesh[i]].triangles))) for i in own]).reshape(-1, 3)
+    query_triangles = np.arange(len(query), dtype=np.int32).reshape(-1, 3)
+    lower, upper = (np.asarray(b) for b in state.tree.world_boxes())
+    native = arrays.native
+    reach = np.all(lower <= query.max(axis=0), axis=1) & np.all(upper >= query.min(axis=0), axis=1)
+    reach &= ~np.isin(native.instance_source, own)
+    matrices = arrays.native_matrices()
+    threads = build_params.threads(context.scene.kdcast)
+    found = []  # (instance, mesh triangles)
+    for n in np.flatnonzero(reach):  # once per instance near the query, never per triangle
+        inverse = np.linalg.inv(matrices[n])
+        local = (query.astype(np.float64) @ inverse[:3, :3].T + inverse[:3, 3]).astype(np.float32)
+        part = int(native.instance_part[n])
+        hits = np.asarray(kdcast.collide(state.tree.meshes[part], local, query_triangles,
+                                         threads=threads), np.int64)
+        if hits.size:
+            subset = native.part_triangles[part]
+            found.append((int(native.instance_source[n]), hits if subset is None else subset[hits]))
+    per_object, polygons, triangles, corners = {}, {}, [], []
+    for source, mesh_triangles in found:
+        exported = arrays.objects[source]
+        label = exported.instancer or exported.name
+        mesh = arrays.meshes[arrays.instance_mesh[source]]
+        per_object[label] = per_object.get(label, 0) + int(mesh_triangles.size)
+        polygons.setdefault(label, set()).update(mesh.polygons[mesh_triangles].tolist())
+        triangles.append(exported.first_triangle + mesh_triangles)
+        corners.append(arrays.world_triangles(source, mesh_triangles))
+    hits = np.sort(np.concatenate(triangles)) if triangles else np.zeros(0, np.int64)
+    highlight.show_corners(context.scene, COLLISION_OVERLAY,
+                           np.concatenate(corners) if corners else np.zeros((0, 3, 3)),
+                           COLLISION_COLOR)
+    state.last_collision = dict(object=obj.name, count=int(hits.size),
+                                triangles=hits.astype(np.int32), objects=per_object,
+                                polygons={k: sorted(v) for k, v in polygons.items()},
                                 seconds=time.perf_counter() - start)
     return state.last_collision
 

@@ -27,15 +27,26 @@ def _material(name, color):
 
 def show(scene, name, arrays, triangles, color):
     """Replace the overlay ``name`` by a copy of ``arrays``' triangles ``triangles``."""
-    clear(name)
     triangles = np.asarray(triangles, np.int64)
-    if triangles.size == 0:
-        return None
     corners = arrays.triangles[triangles]
     used, compact = np.unique(corners, return_inverse=True)
+    return show_mesh(scene, name, arrays.vertices[used], compact.reshape(-1, 3), color)
+
+
+def show_corners(scene, name, corners, color):
+    """Replace the overlay ``name`` by triangles given as world-space corners (T, 3, 3)."""
+    corners = np.asarray(corners, np.float32).reshape(-1, 3)
+    return show_mesh(scene, name, corners, np.arange(len(corners), dtype=np.int32).reshape(-1, 3),
+                     color)
+
+
+def show_mesh(scene, name, vertices, triangles, color):
+    """Replace the overlay ``name`` by these world-space vertices and triangles."""
+    clear(name)
+    if len(triangles) == 0:
+        return None
     coll = owned.collection(scene, HIGHLIGHT_COLLECTION)
-    obj = owned.mesh_object(coll, name, arrays.vertices[used],
-                            triangles=compact.reshape(-1, 3), color=color)
+    obj = owned.mesh_object(coll, name, vertices, triangles=triangles, color=color)
     obj.data.materials.append(_material(name, color))
     obj.show_in_front = True
     obj.hide_select = True

@@ -12,6 +12,7 @@ from bpy_extras import view3d_utils
 
 from . import highlight, scene_tree, session
 from .errors import UserError
+from .instanced_arrays import InstancedArrays
 
 PICK_OVERLAY = "kdcast Picked Triangle"
 PICK_COLOR = (1.0, 0.55, 0.0, 1.0)
@@ -72,12 +73,22 @@ def pick(context, origin, direction):
     origin = np.asarray(origin, np.float64)
     state = scene_tree.current(context)
     hits = state.tree.intersect(origin[None, :], (direction / length)[None, :])
-    triangle = int(hits.triangle[0])
-    if triangle < 0:
+    if int(hits.triangle[0]) < 0:
         state.last_pick = None
         highlight.clear(PICK_OVERLAY)
         return None
-    exported, polygon = state.arrays.locate(triangle)
+    arrays = state.arrays
+    instance = None
+    if isinstance(arrays, InstancedArrays):  # a two-level tree: the hit names its instance
+        exported, polygon, mesh_triangle, instance = arrays.locate(hits.instance[0],
+                                                                  hits.triangle[0])
+        triangle = exported.first_triangle + mesh_triangle  # as in the flattened scene
+        highlight.show_corners(context.scene, PICK_OVERLAY,
+                               arrays.world_triangles(instance, [mesh_triangle]), PICK_COLOR)
+    else:
+        triangle = int(hits.triangle[0])
+        exported, polygon = arrays.locate(triangle)
+        highlight.show(context.scene, PICK_OVERLAY, arrays, [triangle], PICK_COLOR)
     distance = float(hits.t[0])
     # Instances cannot be selected themselves: their instancer (e.g. the collection empty) can.
     target = bpy.data.objects.get(exported.instancer or exported.name)
@@ -92,9 +103,8 @@ def pick(context, origin, direction):
             face_selected = True
             # The selection flags count as a geometry update: not a change of the scene.
             state.own_updates.add(target.name)
-    highlight.show(context.scene, PICK_OVERLAY, state.arrays, [triangle], PICK_COLOR)
     state.last_pick = dict(object=exported.name, instancer=exported.instancer, polygon=polygon,
-                           triangle=triangle, distance=distance,
+                           triangle=triangle, instance=instance, distance=distance,
                            point=(origin + direction / length * distance).tolist(),
                            face_selected=face_selected)
     return state.last_pick

@@ -244,6 +244,13 @@ class KDCAST_PG_settings(bpy.types.PropertyGroup):
         default=10.0, min=0.0, soft_max=600.0, unit="TIME_ABSOLUTE", **_STILL)
 
     # Bounding boxes.
+    box_level: EnumProperty(
+        name="Level", description="Which tree's boxes an instanced scene (a two-level tree) "
+                                  "draws",
+        items=(("TOP", "Instances", "The top level: the kd-tree over the instances' boxes"),
+               ("OBJECT", "Active Object", "The mesh tree of the active object (or of the "
+                                           "first instance it makes), where it stands")),
+        default="TOP", **_STILL)
     box_min_depth: IntProperty(name="Depth From", description="Shallowest tree level drawn",
                                **_DEPTHS, default=0, **_STILL)
     box_max_depth: IntProperty(name="To", description="Deepest tree level drawn",

@@ -91,13 +91,14 @@ def rebuild(context, arrays):
 
 
 def current(context, *, smooth_normals=False, require_triangles=True,
-            nothing="Nothing to trace"):
+            nothing="Nothing to trace", arrays=None):
     """Export the scene; return the session with a tree over it, rebuilt only when stale.
     Without triangles (and ``require_triangles``) the error starts with ``nothing``, what the
-    caller could not do."""
+    caller could not do. ``arrays``: the scene already exported."""
     native.require("tree")
     ensure_idle()
-    arrays = export(context, smooth_normals=smooth_normals)
+    if arrays is None:
+        arrays = export(context, smooth_normals=smooth_normals)
     if require_triangles and arrays.triangle_count == 0:
         raise UserError("{}: {}".format(nothing, NO_TRIANGLES))
     state = session.state()
@@ -105,6 +106,7 @@ def current(context, *, smooth_normals=False, require_triangles=True,
     if stale_reason(state, context.scene.name, key, arrays) is not None:
         return rebuild(context, arrays)
     state.arrays = arrays  # materials or normals may have changed; the tree stays valid
+    state.flat_arrays = None  # (flattened again, with those, when asked; its tree stays valid)
     state.export_seconds = arrays.seconds
     state.mark_current()  # whatever changed meanwhile, the tree still fits the scene
     return state

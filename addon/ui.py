@@ -237,6 +237,8 @@ class KDCAST_PT_boxes(_NeedsNative, bpy.types.Panel):
         settings = context.scene.kdcast
         column = _settings_column(layout)
         depths = column.column(align=True)
+        if session.state().stats.get("instances") is not None:
+            column.prop(settings, "box_level")
         depths.prop(settings, "box_min_depth")
         depths.prop(settings, "box_max_depth")
         column.prop(settings, "boxes_leaves_only")

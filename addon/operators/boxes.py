@@ -1,8 +1,11 @@
 """Show / Clear Bounding Boxes: the kd-tree's node boxes as wireframes (boxes.py)."""
 
 import bpy
+import numpy as np
 
 from .. import boxes, readable, scene_tree
+from ..errors import UserError
+from ..instanced_arrays import InstancedArrays
 from .common import redraw_areas, reported
 
 
@@ -20,8 +23,11 @@ class KDCAST_OT_show_boxes(bpy.types.Operator):
         boxes.check_depths(settings.box_min_depth, settings.box_max_depth)
         state = scene_tree.current(context, smooth_normals=settings.smooth_normals,
                                    nothing="No boxes to show")
-        drawn = boxes.show(context.scene, state.tree, settings.box_min_depth,
-                           settings.box_max_depth, settings.boxes_leaves_only)
+        tree, matrix = state.tree, None
+        if settings.box_level == "OBJECT" and isinstance(state.arrays, InstancedArrays):
+            tree, matrix = self._object_tree(context, state)
+        drawn = boxes.show(context.scene, tree, settings.box_min_depth,
+                           settings.box_max_depth, settings.boxes_leaves_only, matrix)
         if drawn == 0:
             self.report({"WARNING"}, "The tree has no nodes at depths {}-{}: lower Depth From "
                                      "(its deepest level is {})".format(
@@ -32,6 +38,25 @@ class KDCAST_OT_show_boxes(bpy.types.Operator):
         self.report({"INFO"}, "kdcast: {} boxes drawn in '{}'".format(readable.count(drawn),
                                                                       boxes.BOXES_COLLECTION))
         return {"FINISHED"}
+
+    @staticmethod
+    def _object_tree(context, state):
+        """(mesh tree, its world matrix) of the active object's first native instance: the
+        object itself, else the first instance it makes (a collection empty, a scatter)."""
+        active = context.view_layer.objects.active
+        if active is None:
+            raise UserError("Level Active Object draws the active object's mesh tree: make an "
+                            "object active")
+        arrays = state.arrays
+        sources = [i for i, o in enumerate(arrays.objects)
+                   if (o.name == active.name and not o.is_instance) or o.instancer == active.name]
+        if not sources:
+            raise UserError("The active object '{}' shows no triangles of its own and makes no "
+                            "instances: choose another, or Level Instances".format(active.name))
+        native = arrays.native
+        first = int(np.flatnonzero(np.isin(native.instance_source, sources[:1]))[0])
+        return (state.tree.meshes[int(native.instance_part[first])],
+                arrays.native_matrices()[first])
 
 
 class KDCAST_OT_clear_boxes(bpy.types.Operator):

@@ -267,3 +267,119 @@ def test_build_tree_reports_the_instances(addon, kdcast, settings):
     assert stats["instances"] == 21 and stats["unique_triangles"] < stats["triangles"]
     assert "instances of 2 meshes" in addon.tree_build.stats_summary(stats)
     assert math.isfinite(stats["build_seconds"])
+
+
+# ----------------------------------------------------------------------------------------------
+# Pick, collide and boxes on the two-level tree, against the flattened one
+
+def camera_rays(count, seed=0):
+    """Rays from the camera towards random points of the floor's middle."""
+    rng = np.random.default_rng(seed)
+    origin = np.array(bpy.context.scene.camera.location)
+    targets = np.column_stack([rng.uniform(-3.5, 3.5, count), rng.uniform(-2.5, 3.0, count),
+                               rng.uniform(0.0, 1.2, count)])
+    return origin, targets - origin
+
+
+def picks(settings, instancing, origin, directions):
+    settings.instancing = instancing
+    out = []
+    for direction in directions:
+        result = bpy.ops.kdcast.select_triangle(origin=origin, direction=direction)
+        out.append(dict(addon_state().last_pick) if "FINISHED" in result else None)
+    return out
+
+
+def addon_state():
+    import kdcast_blender
+    return kdcast_blender.session.state()
+
+
+@pytest.mark.parametrize("name", ["collection", "geometry nodes", "linked duplicates"])
+def test_pick_names_the_instance_its_instancer_and_face_as_the_flattened_tree(addon, kdcast,
+                                                                            settings, name):
+    SCENES[name]()
+    scenes.update()
+    origin, directions = camera_rays(40)
+    flat = picks(settings, "OFF", origin, directions)
+    assert isinstance(addon.session.state().tree, kdcast.KdTree)
+    instanced = picks(settings, "AUTO", origin, directions)
+    assert isinstance(addon.session.state().tree, kdcast.InstanceTree)
+    hit_instances = 0
+    for a, b in zip(instanced, flat):
+        assert (a is None) == (b is None)
+        if a is None:
+            continue
+        for key in ("object", "instancer", "polygon", "triangle", "face_selected"):
+            assert a[key] == b[key], (key, a, b)
+        assert a["distance"] == pytest.approx(b["distance"], rel=1e-5, abs=1e-5)
+        assert b["instance"] is None and a["instance"] is not None
+        hit_instances += a["instancer"] is not None or a["object"] != "Floor"
+    assert hit_instances >= 5  # the rays hit repeated geometry, not only the floor
+    overlay = bpy.data.objects["kdcast Picked Triangle"]
+    assert len(overlay.data.polygons) == 1
+
+
+def test_collide_the_active_object_against_instances(addon, kdcast, settings):
+    """A ball dropped among linked duplicates and a collection's instances touches the same
+    triangles as in the flattened scene."""
+    collection_instances()
+    linked = scenes.cube("Crate", size=1.0, location=(-1.0, -2.0, 0.5))
+    scenes.linked_duplicate(linked, "Crate.001", (0.2, -2.2, 0.5), rotation=(0.0, 0.0, 0.5))
+    ball = scenes.uv_sphere("Probe", radius=0.9, segments=24, rings=12, location=(-0.4, -1.9, 0.6))
+    bpy.context.view_layer.objects.active = ball
+    scenes.update()
+    results = {}
+    for instancing in ("OFF", "AUTO"):
+        settings.instancing = instancing
+        assert bpy.ops.kdcast.detect_collisions() == {"FINISHED"}
+        results[instancing] = addon.session.state().last_collision
+    assert isinstance(addon.session.state().tree, kdcast.InstanceTree)
+    flat, instanced = results["OFF"], results["AUTO"]
+    assert flat["count"] > 10 and set(flat["objects"]) >= {"Crate", "Crate.001", "Floor"}
+    assert instanced["objects"] == flat["objects"] and instanced["polygons"] == flat["polygons"]
+    np.testing.assert_array_equal(instanced["triangles"], flat["triangles"])
+    overlay = bpy.data.objects["kdcast Collisions"]
+    assert len(overlay.data.polygons) == flat["count"]
+    # Moving the probe onto a collection instance's box: found through the instance's transform.
+    ball.location = (-2.5, 0.0, 0.9)
+    scenes.update()
+    settings.instancing = "OFF"
+    bpy.ops.kdcast.detect_collisions()
+    flat = dict(addon.session.state().last_collision)
+    settings.instancing = "AUTO"
+    bpy.ops.kdcast.detect_collisions()
+    instanced = addon.session.state().last_collision
+    assert "Props A" in flat["objects"]
+    assert instanced["polygons"] == flat["polygons"]
+
+
+def test_boxes_draw_the_top_level(addon, kdcast, settings):
+    gn_scatter()
+    scenes.update()
+    settings.box_min_depth, settings.box_max_depth = 0, 30
+    assert bpy.ops.kdcast.show_boxes() == {"FINISHED"}
+    tree = addon.session.state().tree
+    assert isinstance(tree, kdcast.InstanceTree)
+    drawn = [o for o in bpy.data.collections["kdcast Boxes"].objects]
+    assert sum(len(o.data.edges) for o in drawn) == 12 * tree.stats["nodes"]
+
+
+def test_boxes_of_the_active_objects_mesh_tree_stand_where_it_does(addon, kdcast, settings):
+    linked_duplicates()
+    crate = bpy.data.objects["Crate.001"]
+    bpy.context.view_layer.objects.active = crate
+    scenes.update()
+    settings.box_min_depth, settings.box_max_depth = 0, 0
+    settings.box_level = "OBJECT"
+    assert bpy.ops.kdcast.show_boxes() == {"FINISHED"}
+    assert isinstance(addon.session.state().tree, kdcast.InstanceTree)
+    root = bpy.data.objects["kdcast Boxes d00"]
+    corners = np.array([tuple(v.co) for v in root.data.vertices])
+    # The root box of the crate's own tree, turned and moved with the crate (a unit cube).
+    local = np.array([tuple(crate.matrix_world.inverted() @ __import__("mathutils").Vector(c))
+                      for c in corners])
+    np.testing.assert_allclose(np.abs(local), 0.5, atol=1e-4)
+    bpy.context.view_layer.objects.active = None
+    with pytest.raises(RuntimeError, match="make an object active"):
+        bpy.ops.kdcast.show_boxes()
