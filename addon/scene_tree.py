@@ -7,9 +7,9 @@ from the last build (tree_build.stale_reason says which).
 
 import time
 
-from . import build_params, native, session
+from . import build_params, memory_guard, native, session
 from .errors import UserError
-from .export import export_instanced, rendered_objects
+from .export import count_instances, export_instanced, rendered_objects
 from .tree_build import TreeBuild, fits_all_but, only_moved, stale_reason
 
 NO_TRIANGLES = ("the scene has no visible mesh triangles (hidden, non-render and kdcast's own "
@@ -21,11 +21,49 @@ def export(context, *, smooth_normals=False, flat=False):
     Instancing setting is Auto and some geometry repeats, else (or with ``flat``) world-space
     SceneArrays."""
     start = time.perf_counter()
-    arrays = export_instanced(context.evaluated_depsgraph_get(), smooth_normals=smooth_normals)
+    depsgraph = context.evaluated_depsgraph_get()
+    counted = guard_memory(depsgraph, context.scene.kdcast, smooth_normals, flat)
+    arrays = export_instanced(depsgraph, smooth_normals=smooth_normals)
     if flat or context.scene.kdcast.instancing == "OFF" or not arrays.repeats:
         arrays = arrays.flatten()
     arrays.seconds = time.perf_counter() - start
+    arrays.counted = counted  # what the guard let through (the session's tree remembers it)
     return arrays
+
+
+def guard_memory(depsgraph, settings, smooth_normals, flat=False):
+    """Refuse (UserError) an export and build whose estimated peak memory exceeds the memory
+    available, before anything is copied: the GB needed and free, and the remedy. A scene of
+    the same counts as the session's tree passed already (its build may not be needed at all):
+    not asked again. Returns what was counted (a key)."""
+    kdcast = native.load()
+    if kdcast is None or not hasattr(kdcast, "estimate_build_memory"):
+        return None
+    counts = count_instances(depsgraph)
+    threads = build_params.threads(settings)
+    key = (tuple(counts.mesh_triangles), tuple(counts.instance_mesh), smooth_normals,
+           flat or settings.instancing == "OFF")
+    state = session.state()
+    if state.tree is not None and state.counted == key:
+        return key
+
+    def instanced_bytes():
+        return memory_guard.instanced_memory_bytes(
+            kdcast, counts.mesh_triangles, counts.mesh_vertices, counts.instances,
+            smooth_normals=smooth_normals, threads=threads)
+
+    instanced = counts.repeats and not flat and settings.instancing != "OFF"
+    try:
+        memory_guard.check(kdcast, counts.triangles, counts.vertices,
+                           smooth_normals=smooth_normals, threads=threads,
+                           needed=instanced_bytes() if instanced else None)
+    except memory_guard.MemoryGuardError as exc:
+        hint = ""
+        if counts.repeats and not instanced and not flat:
+            hint = " (with Instancing Auto this scene would need about {})".format(
+                memory_guard.size_text(instanced_bytes()))
+        raise UserError("Cannot build the kd-tree: {}{}".format(exc, hint)) from exc
+    return key
 
 
 def export_to_build(context):

@@ -20,6 +20,7 @@ class SessionState:
     flat_arrays: object = None
     flat_tree: object = None
     render_route: "str | None" = None  # what the last preview traced (report, panel)
+    counted: object = None  # the memory guard's counts of the scene the tree was built over
     stats: dict = field(default_factory=dict)
     export_seconds: "float | None" = None
     build_settings: dict = field(default_factory=dict)

@@ -66,6 +66,7 @@ class TreeBuild:
         state.arrays = self.arrays
         state.tree = tree
         state.brute = state.flat_arrays = state.flat_tree = None
+        state.counted = getattr(self.arrays, "counted", None)
         state.stats = dict(tree.stats)
         if self.instanced:
             state.stats.update(self.arrays.counts(), tree_instances=tree.stats["instances"])

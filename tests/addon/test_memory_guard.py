@@ -73,3 +73,13 @@ def test_unknown_available_memory_lets_the_build_through(kdcast, monkeypatch):
 def test_this_machine_reports_its_available_memory():
     available = memory_guard.available_memory_bytes()
     assert available is None or available > 0
+
+
+def test_an_instanced_build_counts_each_mesh_once(kdcast):
+    one = memory_guard.instanced_memory_bytes(kdcast, [70_000, 2], [35_000, 4], 2, threads=2)
+    many = memory_guard.instanced_memory_bytes(kdcast, [70_000, 2], [35_000, 4], 1001, threads=2)
+    flat = memory_guard.build_memory_bytes(kdcast, 1000 * 70_000 + 2, 1000 * 35_000 + 4, threads=2)
+    assert many - one == 999 * (memory_guard.EXPORT_BYTES_PER_INSTANCE + 300)
+    assert many < flat / 100
+    needed, _ = memory_guard.check(kdcast, 70_000_002, 35_000_004, available=10**9, needed=many)
+    assert needed == many

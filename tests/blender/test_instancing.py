@@ -383,3 +383,55 @@ def test_boxes_of_the_active_objects_mesh_tree_stand_where_it_does(addon, kdcast
     bpy.context.view_layer.objects.active = None
     with pytest.raises(RuntimeError, match="make an object active"):
         bpy.ops.kdcast.show_boxes()
+
+
+# ----------------------------------------------------------------------------------------------
+# The memory guard before every build
+
+@pytest.fixture
+def free_memory(addon, monkeypatch):
+    """Set the memory the guard sees as available (bytes)."""
+    def set_free(value):
+        monkeypatch.setattr(addon.memory_guard, "available_memory_bytes", lambda *a: value)
+    return set_free
+
+
+def test_a_build_that_would_not_fit_is_refused_with_the_numbers(addon, kdcast, settings,
+                                                                 free_memory):
+    gn_scatter()
+    scenes.update()
+    before = scenes.snapshot(bpy.data.objects["Pebble"])
+    free_memory(200_000)  # 0.2 MB
+    with pytest.raises(RuntimeError, match=r"Cannot build the kd-tree: the build of [\d,]+ "
+                                           r"triangles would need about [\d.]+ MB of memory, but "
+                                           r"only 0\.2 MB is free; nothing was built\. To fit:.*"
+                                           r"Instancing to Auto.*Draft preset"):
+        bpy.ops.kdcast.build_tree()
+    assert addon.session.state().tree is None
+    with pytest.raises(RuntimeError, match="Cannot build the kd-tree"):
+        bpy.ops.kdcast.render_preview()
+    assert "kdcast Preview" not in bpy.data.images
+    after = scenes.snapshot(bpy.data.objects["Pebble"])
+    np.testing.assert_array_equal(before[0], after[0])
+
+
+def test_with_instancing_off_the_refusal_says_what_auto_would_need(addon, kdcast, settings,
+                                                                  free_memory):
+    gn_scatter()
+    scenes.update()
+    depsgraph = scenes.update()
+    counts = addon.export.count_instances(depsgraph)
+    instanced = addon.memory_guard.instanced_memory_bytes(
+        kdcast, counts.mesh_triangles, counts.mesh_vertices, counts.instances)
+    flat = addon.memory_guard.build_memory_bytes(kdcast, counts.triangles, counts.vertices)
+    assert instanced < flat
+    free_memory((instanced + flat) // 2)  # enough for the two-level tree only
+    settings.instancing = "OFF"
+    with pytest.raises(RuntimeError, match=r"with Instancing Auto this scene would need about"):
+        bpy.ops.kdcast.build_tree()
+    settings.instancing = "AUTO"
+    assert bpy.ops.kdcast.build_tree() == {"FINISHED"}
+    assert isinstance(addon.session.state().tree, kdcast.InstanceTree)
+    # The same scene again: its tree is current, the guard is not asked again.
+    free_memory(0)
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
