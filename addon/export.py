@@ -235,7 +235,7 @@ def export_instanced(depsgraph, *, smooth_normals=False):
     start = time.perf_counter()
     view_layer = depsgraph.view_layer
     materials = _MaterialTable()
-    known, mesh_of = {}, {}  # (evaluated mesh pointer, slot count) -> index in meshes, MeshArrays
+    known = {}  # (evaluated mesh pointer, slot count) -> index in meshes
     meshes, instance_mesh, matrices, slots, objects, lights = [], [], [], [], [], []
     triangle_offset = 0
     for instance in depsgraph.object_instances:
@@ -247,7 +247,7 @@ def export_instanced(depsgraph, *, smooth_normals=False):
         if obj.type not in MESH_LIKE_TYPES or not _instance_renders(instance, view_layer):
             continue
         name = obj.original.name
-        key, mesh, slot_materials = _instance_mesh(obj, mesh_of, smooth_normals)
+        key, mesh, slot_materials = _instance_mesh(obj, known, meshes, smooth_normals)
         if mesh is None or len(mesh.triangles) == 0:
             continue
         matrix = np.array(instance.matrix_world, dtype=np.float64)
@@ -268,7 +268,6 @@ def export_instanced(depsgraph, *, smooth_normals=False):
             meshes.append(mesh)
             if key is not None:
                 known[key] = index
-                mesh_of[key] = mesh
         instancer = None
         if instance.is_instance:
             instancer = instance.parent.original.name if instance.parent is not None else name
@@ -368,15 +367,15 @@ def _mesh_counts(mesh):
     return len(mesh.loop_triangles), len(mesh.vertices)
 
 
-def _instance_mesh(obj, known, want_normals):
+def _instance_mesh(obj, known, meshes, want_normals):
     """(sharing key or None, local MeshArrays, slot materials) of an evaluated object; a mesh
-    already in ``known`` ({key: MeshArrays}) is not read again."""
+    already in ``known`` ({key: index in meshes}) is not read again."""
     # In edit mode the evaluated mesh wraps the edit-mesh and reads as empty: convert it instead.
     if obj.type == "MESH" and obj.data is not None and obj.original.mode != "EDIT":
         slots = _slot_materials(obj, obj.data)
         key = (obj.data.as_pointer(), len(slots))
         if key in known:
-            return key, known[key], slots
+            return key, meshes[known[key]], slots
         return key, _mesh_arrays(obj.data, want_normals, len(slots)), slots
     # Curves, surfaces, text, metaballs, edit-mode meshes: a temporary mesh, freed right after.
     try:

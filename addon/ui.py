@@ -160,6 +160,12 @@ class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):
             if state.predicted_seconds is not None:
                 _wrapped(layout, context, "Predicted: about {}".format(
                     readable.duration(state.predicted_seconds)), icon="TIME")
+        if state.stats.get("instances") is not None:
+            why_flat = render_job.needs_flat_scene(settings)
+            _wrapped(layout, context, "Instanced scene: traced flattened ({})".format(why_flat)
+                     if why_flat else "Instanced scene: traced through the two-level tree"
+                     + ("" if settings.intersector == render_job.INSTANCED_INTERSECTOR
+                        else " (watertight test)"), icon="INFO")
         if state.pixels:
             column = layout.column(align=True)
             column.active = status.is_current(context)

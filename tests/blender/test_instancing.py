@@ -76,8 +76,39 @@ def vertex_instances():
     _floor_and_camera()
 
 
+def face_instances():
+    """Face instancing: a cone on each face of a turned grid, scaled by the face size."""
+    parent = scenes.grid("Tiles", cells=3, cell_size=1.5, location=(0.0, 0.5, 0.4))
+    parent.rotation_euler = (0.3, 0.0, 0.4)
+    parent.instance_type = "FACES"
+    parent.use_instance_faces_scale = True
+    cone = scenes.bmesh_object("Cone", lambda bm: __import__("bmesh").ops.create_cone(
+        bm, cap_ends=True, segments=8, radius1=0.4, radius2=0.0, depth=0.8))
+    scenes.assign(cone, scenes.principled_material("Red", (0.8, 0.1, 0.1)))
+    cone.parent = parent
+    _floor_and_camera()
+
+
+def particle_instances():
+    """A hair particle system showing an object at each of 25 hairs."""
+    emitter = scenes.grid("Meadow", cells=4, cell_size=1.2, location=(0.0, 0.5, 0.2))
+    emitter.modifiers.new("Particles", "PARTICLE_SYSTEM")
+    particles = emitter.particle_systems[0].settings
+    particles.type = "HAIR"
+    particles.count = 25
+    particles.hair_length = 0.5
+    particles.render_type = "OBJECT"
+    dice = scenes.cube("Die", size=0.4, location=(0.0, 0.0, 15.0))
+    scenes.assign(dice, scenes.principled_material("Blue", (0.1, 0.2, 0.8)))
+    particles.instance_object = dice
+    particles.particle_size = 0.8
+    emitter.show_instancer_for_render = True
+    _floor_and_camera()
+
+
 SCENES = {"collection": collection_instances, "geometry nodes": gn_scatter,
-          "linked duplicates": linked_duplicates, "vertex instancing": vertex_instances}
+          "linked duplicates": linked_duplicates, "vertex instancing": vertex_instances,
+          "face instancing": face_instances, "particles": particle_instances}
 
 
 @pytest.fixture
