@@ -236,9 +236,10 @@ def export_instanced(depsgraph, *, smooth_normals=False):
     view_layer = depsgraph.view_layer
     materials = _MaterialTable()
     known = {}  # (evaluated mesh pointer, slot count) -> index in meshes
+    slot_arrays = {}  # material indices of a slot list -> one shared array
     meshes, instance_mesh, matrices, slots, objects, lights = [], [], [], [], [], []
     triangle_offset = 0
-    for instance in depsgraph.object_instances:
+    for instance in depsgraph.object_instances:  # Python runs once per instance: keep it lean
         obj = instance.object
         if obj.type == "LIGHT":
             if _instance_renders(instance, view_layer):
@@ -250,16 +251,6 @@ def export_instanced(depsgraph, *, smooth_normals=False):
         key, mesh, slot_materials = _instance_mesh(obj, known, meshes, smooth_normals)
         if mesh is None or len(mesh.triangles) == 0:
             continue
-        matrix = np.array(instance.matrix_world, dtype=np.float64)
-        if not np.isfinite(matrix).all():
-            raise ExportError("Object '{}' has a non-finite (NaN or infinite) transform: fix or "
-                              "hide the object".format(name))
-        if not is_invertible(matrix):  # flattened to a plane or a line: keep its world triangles
-            _check_finite(mesh, name)
-            world, normals = world_arrays(mesh.positions, mesh.normals, matrix)
-            mesh = MeshArrays(world, mesh.triangles, mesh.polygons, mesh.material_slots, normals,
-                              mesh.polygon_count)
-            matrix, key = np.eye(4), None
         if key is not None and key in known:
             index = known[key]
         else:
@@ -272,19 +263,47 @@ def export_instanced(depsgraph, *, smooth_normals=False):
         if instance.is_instance:
             instancer = instance.parent.original.name if instance.parent is not None else name
         instance_mesh.append(index)
-        matrices.append(matrix)
-        slots.append(np.array([materials.entry(m, obj) for m in slot_materials], np.int32))
+        matrices.append([v for row in instance.matrix_world for v in row])  # 3x numpy.array's speed
+        entries = tuple(materials.entry(m, obj) for m in slot_materials)
+        if entries not in slot_arrays:
+            slot_arrays[entries] = np.array(entries, np.int32)
+        slots.append(slot_arrays[entries])
         count = len(mesh.triangles)
         objects.append(ExportedObject(name, instancer, triangle_offset, count, mesh.polygon_count))
         triangle_offset += count
+    instance_mesh = np.asarray(instance_mesh, np.int32)
+    matrices = np.asarray(matrices, np.float64).reshape(-1, 4, 4)
+    meshes, instance_mesh, matrices = _flatten_singular(meshes, instance_mesh, matrices, objects)
     diffuse, specular, shininess = materials.arrays()
     return InstancedArrays(
-        meshes=meshes, instance_mesh=np.asarray(instance_mesh, np.int32),
-        instance_matrix=np.asarray(matrices, np.float64).reshape(-1, 4, 4), instance_slots=slots,
+        meshes=meshes, instance_mesh=instance_mesh, instance_matrix=matrices, instance_slots=slots,
         objects=objects, material_diffuse=diffuse, material_specular=specular,
         material_roughness=shininess, material_names=list(materials.names),
         lights=np.asarray(lights, np.float32).reshape(-1, 3), smooth_normals=smooth_normals,
         seconds=time.perf_counter() - start)
+
+
+def _flatten_singular(meshes, instance_mesh, matrices, objects):
+    """Refuse non-finite transforms (naming the object); give each instance whose matrix cannot
+    be inverted (flattened to a plane or a line) its own world-space mesh and the identity, and
+    drop meshes no instance uses any more."""
+    finite = np.isfinite(matrices).all(axis=(1, 2))
+    if not finite.all():
+        raise ExportError("Object '{}' has a non-finite (NaN or infinite) transform: fix or hide "
+                          "the object".format(objects[int(np.flatnonzero(~finite)[0])].name))
+    singular = np.flatnonzero(~is_invertible(matrices)) if len(matrices) else []
+    if len(singular) == 0:
+        return meshes, instance_mesh, matrices
+    meshes, instance_mesh, matrices = list(meshes), instance_mesh.copy(), matrices.copy()
+    for i in singular:
+        mesh = meshes[instance_mesh[i]]
+        world, normals = world_arrays(mesh.positions, mesh.normals, matrices[i])
+        instance_mesh[i] = len(meshes)
+        meshes.append(MeshArrays(world, mesh.triangles, mesh.polygons, mesh.material_slots,
+                                 normals, mesh.polygon_count))
+        matrices[i] = np.eye(4)
+    used, instance_mesh = np.unique(instance_mesh, return_inverse=True)
+    return [meshes[m] for m in used], instance_mesh.astype(np.int32), matrices
 
 
 def _check_finite(mesh, name):

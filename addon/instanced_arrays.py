@@ -50,12 +50,13 @@ def world_arrays(positions, normals, matrix):
     return world, n.astype(np.float32)
 
 
-def is_invertible(matrix):
-    """True when the 3 x 3 part of ``matrix`` is safely invertible (kdcast.InstanceTree refuses a
-    matrix whose columns are within 1e-9 of dependent: such an instance is exported flattened)."""
-    linear = np.asarray(matrix, np.float64)[:3, :3]
-    scale = np.prod(np.linalg.norm(linear, axis=0))
-    return bool(scale > 0 and abs(np.linalg.det(linear)) > 1e-6 * scale)
+def is_invertible(matrices):
+    """Whether each 4 x 4 of ``matrices`` (one, or a stack) has a safely invertible 3 x 3 part
+    (kdcast.InstanceTree refuses one whose columns are within 1e-9 of dependent: such an
+    instance is exported flattened)."""
+    linear = np.asarray(matrices, np.float64)[..., :3, :3]
+    scale = np.prod(np.linalg.norm(linear, axis=-2), axis=-1)
+    return (scale > 0) & (np.abs(np.linalg.det(linear)) > 1e-6 * scale)
 
 
 @dataclass

@@ -71,7 +71,7 @@ class TreeBuild:
         if self.instanced:
             state.stats.update(self.arrays.counts(), tree_instances=tree.stats["instances"])
             state.stats["triangles"] = self.arrays.triangle_count
-        if self.instanced:  # the tree's own is its top level's; the build made every mesh's too
+            # The tree's own build time is its top level's; this build made the mesh trees too.
             state.stats["top_level_seconds"] = state.stats.get("build_seconds")
             state.stats["build_seconds"] = seconds
         else:
@@ -133,7 +133,7 @@ def fits_all_but(state, scene_name, key, arrays, name):
 
 def flattened(state):
     """The session's scene as world-space SceneArrays (an instanced scene flattened once per
-    tree): what the linear list, the cost view and the collisions trace."""
+    tree): what the linear list and the cost view trace."""
     if not isinstance(state.arrays, InstancedArrays):
         return state.arrays
     if state.flat_arrays is None:
