@@ -30,3 +30,14 @@ def rate(fps):
     if fps is None:
         return "— FPS"
     return "{:,.0f} FPS".format(fps) if fps >= 100 else "{:.3g} FPS".format(fps)
+
+
+def size(n_bytes):
+    """Memory, three significant digits in the unit that fits: '812 B', '31.5 kB', '5.32 MB',
+    '1.25 GB'; None -> '—'."""
+    if n_bytes is None:
+        return "—"
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n_bytes >= scale:
+            return "{:.3g} {}".format(n_bytes / scale, unit)
+    return "{} B".format(int(n_bytes))

@@ -13,7 +13,6 @@ import bpy
 
 from . import collisions, cost_legend, cost_view, native, readable, render_job, session, status
 from .build_params import FIXED
-from .memory_guard import size_text
 from .render_job import CUSTOM_SIZE
 
 # Roughly the width of one character of the interface font at UI scale 1, and the margins a
@@ -81,9 +80,9 @@ class KDCAST_PT_main(_KdtreePanel, bpy.types.Panel):
             if stats.get("instances") is not None:
                 column.label(text="{} instances of {} meshes".format(
                     readable.count(stats["instances"]), readable.count(stats["meshes"])))
-                column.label(text="{} triangles shown, {} stored".format(
-                    readable.count(stats.get("triangles")),
-                    readable.count(stats.get("unique_triangles"))))
+                column.label(text="{} triangles shown".format(
+                    readable.count(stats.get("triangles"))))
+                column.label(text="{} stored".format(readable.count(stats.get("unique_triangles"))))
             else:
                 column.label(text="{} triangles".format(readable.count(stats.get("triangles"))))
             column.label(text="{} nodes, {} leaves".format(readable.count(stats.get("nodes")),
@@ -92,7 +91,7 @@ class KDCAST_PT_main(_KdtreePanel, bpy.types.Panel):
                                                      stats.get("max_depth")))
             column.label(text="Built in {}".format(readable.duration(stats.get("build_seconds"))))
             if stats.get("instances") is not None:
-                column.label(text="{} in memory".format(size_text(stats.get("memory_bytes") or 0)))
+                column.label(text="{} in memory".format(readable.size(stats.get("memory_bytes"))))
             if stats.get("update"):
                 column.label(text="Objects moved: " + stats["update"])
         else:

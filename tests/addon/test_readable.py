@@ -23,3 +23,9 @@ def test_rates():
     assert readable.rate(41.234) == "41.2 FPS"
     assert readable.rate(12345.4) == "12,345 FPS"
     assert readable.rate(None) == "— FPS"
+
+
+@pytest.mark.parametrize("n_bytes, text", [(None, "—"), (812, "812 B"), (31_500, "31.5 kB"),
+                                            (5_320_000, "5.32 MB"), (1_250_000_000, "1.25 GB")])
+def test_sizes_use_the_unit_that_fits(n_bytes, text):
+    assert readable.size(n_bytes) == text
