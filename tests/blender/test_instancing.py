@@ -385,6 +385,34 @@ def test_collide_the_active_object_against_instances(addon, kdcast, settings):
     assert instanced["polygons"] == flat["polygons"]
 
 
+def test_live_collisions_follow_a_linked_duplicate_and_update_only_the_top_level(addon, kdcast,
+                                                                              settings):
+    """Live mode on an instanced scene: the probe is itself one of three Alt+D copies; moving
+    it re-runs the test from the depsgraph handler, on a tree whose top level was updated."""
+    from kdcast_blender import collisions
+    crate = scenes.cube("Crate", size=1.0, location=(-2.0, 0.0, 0.5))
+    scenes.linked_duplicate(crate, "Crate.001", (0.0, 0.0, 0.5))
+    probe = scenes.linked_duplicate(crate, "Crate.002", (3.0, 0.0, 0.5))
+    _floor_and_camera()
+    bpy.context.view_layer.objects.active = probe
+    scenes.update()
+    assert bpy.ops.kdcast.detect_collisions() == {"FINISHED"}
+    tree = addon.session.state().tree
+    assert isinstance(tree, kdcast.InstanceTree)
+    assert set(addon.session.state().last_collision["objects"]) == {"Floor"}
+    settings.collision_live = True
+    try:
+        probe.location = (-1.3, 0.2, 0.6)  # into the first crate
+        scenes.update()
+        result = addon.session.state().last_collision
+        assert result["object"] == "Crate.002" and "Crate" in result["objects"]
+        assert addon.session.state().tree is tree
+        assert addon.session.state().stats["update"].startswith("top level only")
+    finally:
+        settings.collision_live = False
+    assert not collisions.is_live()
+
+
 def test_boxes_draw_the_top_level(addon, kdcast, settings):
     gn_scatter()
     scenes.update()
