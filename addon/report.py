@@ -122,6 +122,9 @@ def to_markdown(report):
     if report.get("instancing") == "two-level":
         for key in INSTANCE_KEYS:
             lines.append("| {} | {} |".format(key.replace("_", " "), _cell(report.get(key))))
+        lines += ["", "A two-level tree: the nodes, leaves, references, depths and SAH cost are "
+                      "its top level's (over the instances' boxes); the memory counts every mesh "
+                      "tree once; triangles are the ones shown."]
     lines += ["", "## Preview", "",
               "{} × {} image, {} pixel(s) traced, {} shading{}.".format(
                   _cell(report.get("width")), _cell(report.get("height")),
