@@ -5,6 +5,8 @@ kdcast, so a BackgroundJob can run it on a worker thread with progress and cance
 renders), and ``store``d into the session on the main thread.
 """
 
+import contextlib
+import re
 import time
 
 from .instanced_arrays import InstancedArrays
@@ -34,13 +36,32 @@ class TreeBuild:
         start = time.perf_counter()
         if self.moved_tree is not None:
             tree = self.moved_tree
-            tree.update(self.arrays.native_matrices(), **_progress(progress))
+            with self._naming_objects():
+                tree.update(self.arrays.native_matrices(), **_progress(progress))
         elif self.instanced:
-            tree = self._instance_tree(progress)
+            with self._naming_objects():
+                tree = self._instance_tree(progress)
         else:
             tree = self.kdcast.KdTree(self.arrays.vertices, self.arrays.triangles,
                                       **self.arguments, **_progress(progress))
         return tree, time.perf_counter() - start
+
+    @contextlib.contextmanager
+    def _naming_objects(self):
+        """kdcast.InstanceTree's refusal of a transform names instance_matrix[n]: say which
+        object that is."""
+        try:
+            yield
+        except ValueError as exc:
+            found = re.search(r"instance_matrix\[(\d+)\]", str(exc))
+            if found is None:
+                raise
+            source = int(self.arrays.native.instance_source[int(found.group(1))])
+            exported = self.arrays.objects[source]
+            where = "'{}'".format(exported.name) + (
+                " (an instance made by '{}')".format(exported.instancer)
+                if exported.instancer else "")
+            raise ValueError("Object {} cannot be traced: {}".format(where, exc)) from exc
 
     def _instance_tree(self, progress):
         """Every mesh part's KdTree in object space, then the top level over the instances; the

@@ -142,3 +142,12 @@ def test_update_after_a_move_equals_a_fresh_build(kdcast):
                                                 ((1e-3, 1e-3, 1e-3), True), ((-1, 2, 1), True)])
 def test_is_invertible(scale, invertible):
     assert is_invertible(np.diag([*scale, 1.0])) == invertible
+
+
+def test_a_transform_the_tree_refuses_names_its_object(kdcast):
+    arrays = instanced(5)
+    arrays.instance_matrix = arrays.instance_matrix.copy()
+    arrays.instance_matrix[4, 0, 3] = 5e12  # beyond what kdcast traces without overflow
+    with pytest.raises(ValueError, match=r"Object 'Object4' \(an instance made by 'Scatter'\) "
+                                         r"cannot be traced: instance_matrix\[\d+\] moves mesh"):
+        TreeBuild(kdcast, arrays, ARGUMENTS, "Scene").run()
