@@ -5,18 +5,65 @@ copies), and the tree is rebuilt only when the scene, the geometry or the build 
 from the last build (tree_build.stale_reason says which).
 """
 
-from . import build_params, native, session
+import time
+
+from . import build_params, memory_guard, native, session
 from .errors import UserError
-from .export import export_scene, rendered_objects
-from .tree_build import TreeBuild, fits_all_but, stale_reason
+from .export import count_instances, export_instanced, rendered_objects
+from .tree_build import TreeBuild, fits_all_but, only_moved, stale_reason
 
 NO_TRIANGLES = ("the scene has no visible mesh triangles (hidden, non-render and kdcast's own "
                 "objects are left out): add a mesh or show one")
 
 
-def export(context, *, smooth_normals=False):
-    """The scene as SceneArrays, as a render of the context's view layer would see it."""
-    return export_scene(context.evaluated_depsgraph_get(), smooth_normals=smooth_normals)
+def export(context, *, smooth_normals=False, flat=False):
+    """The scene as a render of the context's view layer would see it: InstancedArrays when the
+    Instancing setting is Auto and some geometry repeats, else (or with ``flat``) world-space
+    SceneArrays."""
+    start = time.perf_counter()
+    depsgraph = context.evaluated_depsgraph_get()
+    counted = guard_memory(depsgraph, context.scene.kdcast, smooth_normals, flat)
+    arrays = export_instanced(depsgraph, smooth_normals=smooth_normals)
+    if flat or context.scene.kdcast.instancing == "OFF" or not arrays.repeats:
+        arrays = arrays.flatten()
+    arrays.seconds = time.perf_counter() - start
+    arrays.counted = counted  # what the guard let through (the session's tree remembers it)
+    return arrays
+
+
+def guard_memory(depsgraph, settings, smooth_normals, flat=False):
+    """Refuse (UserError) an export and build whose estimated peak memory exceeds the memory
+    available, before anything is copied: the GB needed and free, and the remedy. A scene of
+    the same counts as the session's tree passed already (its build may not be needed at all):
+    not asked again. Returns what was counted (a key)."""
+    kdcast = native.load()
+    if kdcast is None or not hasattr(kdcast, "estimate_build_memory"):
+        return None
+    counts = count_instances(depsgraph)
+    threads = build_params.threads(settings)
+    key = (tuple(counts.mesh_triangles), tuple(counts.instance_mesh), smooth_normals,
+           flat or settings.instancing == "OFF")
+    state = session.state()
+    if state.tree is not None and state.counted == key:
+        return key
+
+    def instanced_bytes():
+        return memory_guard.instanced_memory_bytes(
+            kdcast, counts.mesh_triangles, counts.mesh_vertices, counts.instances,
+            smooth_normals=smooth_normals, threads=threads)
+
+    instanced = counts.repeats and not flat and settings.instancing != "OFF"
+    try:
+        memory_guard.check(kdcast, counts.triangles, counts.vertices,
+                           smooth_normals=smooth_normals, threads=threads,
+                           needed=instanced_bytes() if instanced else None)
+    except memory_guard.MemoryGuardError as exc:
+        hint = ""
+        if counts.repeats and not instanced and not flat:
+            hint = " (with Instancing Auto this scene would need about {})".format(
+                memory_guard.size_text(instanced_bytes()))
+        raise UserError("Cannot build the kd-tree: {}{}".format(exc, hint)) from exc
+    return key
 
 
 def export_to_build(context):
@@ -33,9 +80,12 @@ def prepare_build(context, arrays):
     """A TreeBuild of ``arrays`` with the scene's build settings (run it anywhere); it also
     remembers which objects the scene rendered, so that later additions and deletions show."""
     kdcast = native.require("tree")
-    build = TreeBuild(kdcast, arrays, build_params.kdtree_arguments(context.scene.kdcast),
-                      context.scene.name)
+    settings = context.scene.kdcast
+    build = TreeBuild(kdcast, arrays, build_params.kdtree_arguments(settings), context.scene.name)
     build.scene_objects = rendered_objects(context.view_layer)
+    state = session.state()
+    if only_moved(state, context.scene.name, build_params.tree_key(settings), arrays):
+        build.moved_tree = state.tree
     return build
 
 
@@ -79,13 +129,14 @@ def rebuild(context, arrays):
 
 
 def current(context, *, smooth_normals=False, require_triangles=True,
-            nothing="Nothing to trace"):
+            nothing="Nothing to trace", arrays=None):
     """Export the scene; return the session with a tree over it, rebuilt only when stale.
     Without triangles (and ``require_triangles``) the error starts with ``nothing``, what the
-    caller could not do."""
+    caller could not do. ``arrays``: the scene already exported."""
     native.require("tree")
     ensure_idle()
-    arrays = export(context, smooth_normals=smooth_normals)
+    if arrays is None:
+        arrays = export(context, smooth_normals=smooth_normals)
     if require_triangles and arrays.triangle_count == 0:
         raise UserError("{}: {}".format(nothing, NO_TRIANGLES))
     state = session.state()
@@ -93,6 +144,7 @@ def current(context, *, smooth_normals=False, require_triangles=True,
     if stale_reason(state, context.scene.name, key, arrays) is not None:
         return rebuild(context, arrays)
     state.arrays = arrays  # materials or normals may have changed; the tree stays valid
+    state.flat_arrays = None  # (flattened again, with those, when asked; its tree stays valid)
     state.export_seconds = arrays.seconds
     state.mark_current()  # whatever changed meanwhile, the tree still fits the scene
     return state

@@ -77,12 +77,23 @@ class KDCAST_PT_main(_KdtreePanel, bpy.types.Panel):
         if stats:
             column = layout.column(align=True)
             column.active = current
-            column.label(text="{} triangles".format(readable.count(stats.get("triangles"))))
+            if stats.get("instances") is not None:
+                column.label(text="{} instances of {} meshes".format(
+                    readable.count(stats["instances"]), readable.count(stats["meshes"])))
+                column.label(text="{} triangles shown".format(
+                    readable.count(stats.get("triangles"))))
+                column.label(text="{} stored".format(readable.count(stats.get("unique_triangles"))))
+            else:
+                column.label(text="{} triangles".format(readable.count(stats.get("triangles"))))
             column.label(text="{} nodes, {} leaves".format(readable.count(stats.get("nodes")),
                                                            readable.count(stats.get("leaves"))))
             column.label(text="Depth {} – {}".format(stats.get("min_depth"),
                                                      stats.get("max_depth")))
             column.label(text="Built in {}".format(readable.duration(stats.get("build_seconds"))))
+            if stats.get("instances") is not None:
+                column.label(text="{} in memory".format(readable.size(stats.get("memory_bytes"))))
+            if stats.get("update"):
+                column.label(text="Objects moved: " + stats["update"])
         else:
             layout.label(text="No tree built yet", icon="INFO")
 
@@ -110,6 +121,7 @@ class KDCAST_PT_build_settings(_NeedsNative, bpy.types.Panel):
         _mode_and_number(column, settings, "max_depth_mode", "max_depth")
         column.prop(settings, "leaf_size")
         column.prop(settings, "clip")
+        column.prop(settings, "instancing")
 
 
 class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):
@@ -147,6 +159,12 @@ class KDCAST_PT_preview(_NeedsNative, bpy.types.Panel):
             if state.predicted_seconds is not None:
                 _wrapped(layout, context, "Predicted: about {}".format(
                     readable.duration(state.predicted_seconds)), icon="TIME")
+        if state.stats.get("instances") is not None:
+            why_flat = render_job.needs_flat_scene(settings)
+            _wrapped(layout, context, "Instanced scene: traced flattened ({})".format(why_flat)
+                     if why_flat else "Instanced scene: traced through the two-level tree"
+                     + ("" if settings.intersector == render_job.INSTANCED_INTERSECTOR
+                        else " (watertight test)"), icon="INFO")
         if state.pixels:
             column = layout.column(align=True)
             column.active = status.is_current(context)
@@ -224,6 +242,8 @@ class KDCAST_PT_boxes(_NeedsNative, bpy.types.Panel):
         settings = context.scene.kdcast
         column = _settings_column(layout)
         depths = column.column(align=True)
+        if session.state().stats.get("instances") is not None:
+            column.prop(settings, "box_level")
         depths.prop(settings, "box_min_depth")
         depths.prop(settings, "box_max_depth")
         column.prop(settings, "boxes_leaves_only")
