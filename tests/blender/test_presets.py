@@ -117,5 +117,5 @@ def test_intersector_and_shadow_offset_reach_the_renderer(addon, kdcast):
 
 
 def test_panel_shows_the_preset_and_its_settings(addon):
-    props = {entry[1] for entry in draw_all(addon) if entry[0] == "prop"}
+    props = {entry["name"] for entry in draw_all(addon) if entry["kind"] == "prop"}
     assert {"preset", "leaf_size", "resolution_scale", "intersector", "shadow_offset"} <= props

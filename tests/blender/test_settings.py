@@ -112,5 +112,5 @@ def test_tooltips_of_native_settings_are_kdcasts_docs(kdcast):
 
 def test_panel_draws_the_modes(addon):
     from test_ui import draw_all
-    props = {entry[1] for entry in draw_all(addon) if entry[0] == "prop"}
+    props = {entry["name"] for entry in draw_all(addon) if entry["kind"] == "prop"}
     assert {"threads_mode", "threads", "max_depth_mode", "max_depth"} <= props
