@@ -115,7 +115,7 @@ def reset_scene(kind="the_scene", goal=1000):
         bpy.ops.object.mode_set(mode="OBJECT")
     for collection in (bpy.data.objects, bpy.data.meshes, bpy.data.curves, bpy.data.materials,
                        bpy.data.cameras, bpy.data.lights, bpy.data.collections,
-                       bpy.data.images, bpy.data.texts):
+                       bpy.data.images, bpy.data.texts, bpy.data.node_groups):
         if len(collection):
             bpy.data.batch_remove(list(collection))
     scene = bpy.context.scene
@@ -145,6 +145,8 @@ def reset_scene(kind="the_scene", goal=1000):
         import goal_scene
         built = goal_scene.build_goal_scene(goal, scene)
         info["objects"] = sorted(built["objects"])
+    elif kind == "scatter":
+        info["objects"] = _scatter_scene()
     elif kind != "empty":
         raise ValueError("unknown scene kind {!r}".format(kind))
     for obj in scene.objects:
@@ -154,6 +156,24 @@ def reset_scene(kind="the_scene", goal=1000):
     info["triangles"] = triangle_count()
     _redraw()
     return info
+
+
+def _scatter_scene(rows=4, columns=5):
+    """A geometry-nodes Instance on Points of one pebble (rows x columns instances, the carrier
+    turned and squashed) on a floor, with a camera and a light: an instanced scene."""
+    import scenes
+    pebble = scenes.uv_sphere("Pebble", radius=0.5, segments=12, rings=6, location=(0, 0, 20))
+    scenes.assign(pebble, scenes.principled_material("Green", (0.1, 0.7, 0.2)))
+    pebble.hide_render = True  # only its instances show
+    pebble.hide_set(True)
+    points = [(x, y, 0.3) for x in np.linspace(-3, 3, columns) for y in np.linspace(-2, 2, rows)]
+    scenes.gn_scatter("Scatter", pebble, points, scale=0.6, rotation=(0.1, 0.0, 0.5),
+                      object_scale=(1.0, 1.3, 0.8))
+    floor = scenes.grid("Floor", cells=12)
+    scenes.assign(floor, scenes.principled_material("Grey", (0.6, 0.6, 0.6)))
+    scenes.camera(location=(0.5, -9.0, 6.0), target=(0.0, 0.0, 0.3))
+    scenes.point_light(location=(2.0, -3.0, 6.0))
+    return sorted(obj.name for obj in bpy.context.scene.objects)
 
 
 def triangle_count(names=None):
@@ -429,6 +449,15 @@ def image_samples(name="kdcast Preview", step=16, uniform=3):
             if (block == rgb[y, x]).all():
                 samples.append([x, y] + rgb[y, x].tolist())
     return samples
+
+
+def image_rgb(name="kdcast Preview"):
+    """An image's pixels as [rows][columns][r, g, b] bytes, bottom row first."""
+    found = bpy.data.images[name]
+    width, height = found.size
+    pixels = np.empty(width * height * found.channels, np.float32)
+    found.pixels.foreach_get(pixels)
+    return np.rint(pixels.reshape(height, width, found.channels)[..., :3] * 255).astype(int).tolist()
 
 
 def image_bytes_summary(name="kdcast Preview"):
