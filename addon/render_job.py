@@ -51,6 +51,8 @@ class Frame:
 # kdcast.render hands 16 x 16 pixel tiles to its threads (as headless.RENDER_TILE says): a probe
 # of two tiles per thread runs as parallel as the full frame.
 PROBE_TILE = 16
+# A probe this long is trusted: pauses of the machine are short beside it.
+TRUSTED_PROBE_SECONDS = 0.1
 
 
 @dataclass(frozen=True)
@@ -137,32 +139,49 @@ class RenderJob:
             return {}
         return dict(cost=cost_view.counter_name(self.cost), cost_range=self.cost_range)
 
-    def predict(self, thread_count):
+    def predict(self, thread_count, limit=None):
         """A Prediction of this render's seconds from a probe of a centred square of about two
         tiles per thread (``thread_count``: the threads the render runs); None when the frame
         is hardly larger than the probe (the render is then about as quick as the probe).
 
         A linear-list ray costs the same wherever it goes, so its prediction is close; a
-        kd-tree's centre is usually its busiest part, so its prediction errs long.
+        kd-tree's centre is usually its busiest part, so its prediction errs long. A probe of a
+        millisecond scaled up to the frame turns any pause of the machine (another process, the
+        first call's set-up) into minutes: a prediction over ``limit`` seconds is checked with
+        probes four times as large, until a probe takes TRUSTED_PROBE_SECONDS or covers a
+        quarter of the frame.
         """
         frame = self.frame
         side = PROBE_TILE * math.ceil(math.sqrt(2 * max(1, thread_count)))
+        largest = min(frame.render_width, frame.render_height)
         if frame.region is not None:
             x0, y0, x1, y1 = frame.region
-            side = min(side, x1 - x0, y1 - y0)
-        probe = camera.centred_region(frame.render_width, frame.render_height, side)
-        if probe is None:
-            return None
-        probe_pixels = (probe[2] - probe[0]) * (probe[3] - probe[1])
-        if 4 * probe_pixels > frame.pixels:
-            return None
-        _, seconds = self.kdcast.render(
+            largest = min(x1 - x0, y1 - y0)
+        side = min(side, largest)
+        prediction = None
+        while True:
+            probe = camera.centred_region(frame.render_width, frame.render_height, side)
+            if probe is None:
+                return prediction
+            probe_pixels = (probe[2] - probe[0]) * (probe[3] - probe[1])
+            if 4 * probe_pixels > frame.pixels:
+                return prediction
+            seconds = self._render_region(probe)
+            prediction = Prediction(seconds * frame.pixels / probe_pixels, probe_pixels, seconds)
+            if limit is None or prediction.seconds <= limit or seconds >= TRUSTED_PROBE_SECONDS \
+                    or side >= largest:
+                return prediction
+            side = min(2 * side, largest)
+
+    def _render_region(self, region):
+        """Seconds the render of ``region`` of the frame takes (the image is dropped)."""
+        frame = self.frame
+        return self.kdcast.render(
             self.scene, self.accelerator, self.view.view_inverse, self.view.projection_inverse,
             frame.render_width, frame.render_height, self.light,
-            smooth_normals=self.smooth_normals, region=probe, threads=self.threads,
+            smooth_normals=self.smooth_normals, region=region, threads=self.threads,
             intersector=self.intersector.lower(), shadow_offset=self.shadow_offset.lower(),
-            **SHADING[shading_name(self.shading)], **self._cost_arguments())[:2]
-        return Prediction(seconds * frame.pixels / probe_pixels, probe_pixels, seconds)
+            **SHADING[shading_name(self.shading)], **self._cost_arguments())[1]
 
 
 # An InstanceTree traces with the watertight test only, and counts no per-ray work.

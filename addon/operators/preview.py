@@ -44,7 +44,7 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
         if limit > 0:
             job = preview.prepare_job(context, allow_viewport=True)
             threads = build_params.thread_total(job.kdcast, job.threads)
-            prediction = job.predict(threads)
+            prediction = job.predict(threads, limit=limit)
             if prediction is not None and prediction.seconds > limit:
                 session.state().predicted_seconds = prediction.seconds
                 redraw_areas(context, "VIEW_3D")

@@ -173,3 +173,49 @@ def test_the_linear_list_prediction_is_close(kdcast):
     prediction = job.predict(thread_count=1)
     _, seconds = job.render()
     assert seconds / 3 < prediction.seconds < 3 * seconds
+
+
+def probing(job, seconds_of):
+    """Replace the job's probe renders with ``seconds_of(pixels)``; the probes' sizes, in order."""
+    sizes = []
+
+    def fake(region):
+        x0, y0, x1, y1 = region
+        sizes.append((x1 - x0) * (y1 - y0))
+        return seconds_of(sizes[-1], len(sizes))
+    job._render_region = fake
+    return sizes
+
+
+def test_a_prediction_over_the_limit_is_checked_with_larger_probes(kdcast):
+    """A pause of the machine during the first, millisecond probe predicts minutes; the larger
+    probes that follow see the render's real pace."""
+    job = job_for(kdcast, preview_settings(resolution_x=640, resolution_y=480))
+    pace = 1e-7  # seconds per pixel: the frame takes 0.03 s
+    sizes = probing(job, lambda pixels, call: pixels * pace + (0.05 if call == 1 else 0.0))
+    prediction = job.predict(thread_count=2, limit=10.0)
+    assert sizes[0] == 32 * 32 and len(sizes) == 2 and sizes[1] == 64 * 64
+    assert prediction.probe_pixels == 64 * 64
+    assert prediction.seconds == pytest.approx(640 * 480 * pace)
+
+
+def test_a_slow_render_stays_predicted_slow(kdcast):
+    job = job_for(kdcast, preview_settings(resolution_x=640, resolution_y=480))
+    pace = 1e-4  # the frame takes 31 s
+    sizes = probing(job, lambda pixels, call: pixels * pace)
+    prediction = job.predict(thread_count=2, limit=10.0)
+    # 1,024 pixels take 0.1 s: trusted at once.
+    assert sizes == [32 * 32] and prediction.seconds == pytest.approx(640 * 480 * pace)
+    slower_start = probing(job, lambda pixels, call: pixels * pace / 4)
+    prediction = job.predict(thread_count=2, limit=1.0)
+    assert slower_start == [32 * 32, 64 * 64] and prediction.seconds > 1.0
+
+
+def test_probes_stop_at_a_quarter_of_the_frame(kdcast):
+    job = job_for(kdcast, preview_settings(resolution_x=640, resolution_y=480))
+    sizes = probing(job, lambda pixels, call: 0.05 if call == 1 else 1e-9)
+    job.predict(thread_count=2, limit=1e-12)  # never satisfied: the probes grow to their end
+    # 256 x 256 is a fifth of 640 x 480; 480 x 480 (the next, cut to the frame) would be 3/4.
+    assert sizes == [32 * 32, 64 * 64, 128 * 128, 256 * 256]
+    assert job_for(kdcast, preview_settings(resolution_x=640, resolution_y=480)).predict(
+        2, limit=None).probe_pixels == 32 * 32
