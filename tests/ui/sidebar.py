@@ -19,7 +19,7 @@ from screen import Rect
 
 SENTINEL = "kdcast-ui-probe"
 TAB_STRIP = 30  # the category tabs sit in the region's rightmost pixels
-SCROLL_STEPS = 6  # wheel notches tried to bring a button below the region's end into view
+MAX_SCROLL = 40  # wheel notches at most, looking for a button, before the region's end
 
 
 class ButtonNotFound(RuntimeError):
@@ -217,13 +217,30 @@ class Sidebar:
         rect, shot = self._find_here(idname, open_panels)
         if rect is not None or not open_panels:
             return rect, shot
-        # Below (or above) what the region shows: scroll with the wheel, as a person would.
-        for wheel in (5, 4):  # X's wheel down, then up (past where it started)
-            for _ in range(SCROLL_STEPS * (1 if wheel == 5 else 2)):
-                self.scroll(wheel)
+        # Below (or above) what the region shows: scroll with the wheel, as a person would, to
+        # the end and back to the start.
+        for wheel in (5, 4):  # X's wheel down, then up
+            rect, shot = self._scroll_looking(idname, wheel)
+            if rect is not None:
+                return rect, shot
+        return None, shot
+
+    def _scroll_looking(self, idname, wheel, notches=MAX_SCROLL):
+        """Scroll notch by notch (5: down, 4: up) looking for the button (None: only scroll),
+        until the panels stop moving (the region's end) or ``notches`` ran out."""
+        shot, previous = None, None
+        for _ in range(notches):
+            self.scroll(wheel)
+            if idname is None:
+                shot = self.look()
+            else:
                 rect, shot = self._find_visible(idname)
                 if rect is not None:
                     return rect, shot
+            panels = self.content().crop(shot)
+            if previous is not None and np.array_equal(panels, previous):
+                break
+            previous = panels
         return None, shot
 
     def scroll(self, wheel):
@@ -253,16 +270,11 @@ class Sidebar:
         return None, shot
 
     def _find_scrolling(self, idname):
-        """Scroll down notch by notch looking for the button; back up when it is not there."""
-        shot = None
-        for _ in range(SCROLL_STEPS):
-            self.scroll(5)
-            rect, shot = self._find_visible(idname)
-            if rect is not None:
-                return rect, shot
-        for _ in range(SCROLL_STEPS):
-            self.scroll(4)
-        return None, shot
+        """Scroll down looking for the button; back to the top when it is not there."""
+        rect, shot = self._scroll_looking(idname, 5)
+        if rect is None:
+            self._scroll_looking(None, 4)
+        return rect, shot
 
     def press(self, idname):
         """Click the button of operator ``idname`` (e.g. "kdcast.build_tree")."""
@@ -287,9 +299,7 @@ class Sidebar:
         shot = self.look()
         heights = self._grip_heights(shot)
         if not heights:  # the panels scrolled away: back to the region's top, as a person would
-            for _ in range(SCROLL_STEPS):
-                self.scroll(4)
-            shot = self.look()
+            shot = self._scroll_looking(None, 4)[1]
             heights = self._grip_heights(shot)
         offsets = [self._grip] if self._grip else []
         for y in heights + [region.top + 60]:
