@@ -1,5 +1,5 @@
 """One long kdcast call on a worker thread while Blender stays responsive, for an operator's
-modal mode (Build Tree uses it; Ray-cast Preview does the same in its own operator).
+modal mode (Build Tree and Ray-cast Preview use it).
 
 The operator starts a ModalJob from ``invoke`` and hands it every event from ``modal``. The job
 runs in a background.BackgroundJob (kdcast releases the GIL) and is polled on a timer: the
