@@ -369,113 +369,119 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
         Todo todo[KdTree::max_supported_depth + 1];
         int todo_size = 0;
         std::uint32_t node_index = 0;
+        // The lanes that work on the current node. A lane whose hit is closer than a node's entry
+        // skips it (kdtree.hpp says why); for an any-hit query, a lane that hit anything is done.
+        // Only a leaf changes the hits, and a leaf is always followed by a pop, the only step that
+        // changes the entry distances: so the mask is worked out after each pop, and on the way
+        // down it is what the interior steps hand on (never empty, they only go where a lane goes).
+        M active[G];
+        for (int g = 0; g < G; ++g) active[g] = lanes[g];  // no hits yet
+        // Moves to the nearest deferred node some lane still needs; false when there is none.
+        const auto pop_next = [&]() -> bool {
+            while (todo_size > 0) {
+                const Todo& next = todo[--todo_size];
+                node_index = next.node;
+                for (int g = 0; g < G; ++g) {
+                    t0[g] = next.t0[g];
+                    t1[g] = next.t1[g];
+                    active[g] = AnyHit ? next.lanes[g] & ~found[g]
+                                       : next.lanes[g] & ~(found[g] & (closest[g] < t0[g]));
+                }
+                if (simd::any(active)) return true;
+            }
+            return false;
+        };
         for (;;) {
-            // A lane whose hit is closer than this node's entry skips it (kdtree.hpp says why);
-            // for an any-hit query, a lane that hit anything is done.
-            M active[G];
-            for (int g = 0; g < G; ++g)
-                active[g] = AnyHit ? lanes[g] & ~found[g] : lanes[g] & ~(found[g] & (closest[g] < t0[g]));
             const KdNode node = nodes[node_index];
-            if (simd::any(active)) {
-                if (!node.is_leaf()) {
-                    if constexpr (Counting)
-                        for (int g = 0; g < G; ++g) node_visits[g] += active[g];
-                    const int axis = node.split_axis();
-                    const F split = simd::splat<F>(node.split_position());
-                    const std::uint32_t below = node_index + 1, above = node.above_child();
-                    const std::uint32_t first = positive[axis] ? below : above;
-                    const std::uint32_t second = positive[axis] ? above : below;
-                    F t_plane[G], slack[G];
-                    M need_first[G], need_second[G];
-                    for (int g = 0; g < G; ++g) {
-                        t_plane[g] = (split - origin[axis][g]) * inverse[axis][g];
-                        slack[g] = relative * simd::abs(t_plane[g]) + error[axis][g];
-                        // The ray reaches the plane after leaving the node: first child only; it
-                        // reached the plane before entering the node: second child only.
-                        need_first[g] = active[g] & ~(t_plane[g] < t0[g] - slack[g]);
-                        need_second[g] = active[g] & ~(t_plane[g] > t1[g] + slack[g]);
-                    }
-                    if (!simd::any(need_second)) {
-                        node_index = first;
-                        for (int g = 0; g < G; ++g) lanes[g] = active[g];
-                    } else if (!simd::any(need_first)) {
-                        node_index = second;
-                        for (int g = 0; g < G; ++g) lanes[g] = active[g];
-                    } else {
-                        Todo& later = todo[todo_size++];
-                        later.node = second;
-                        for (int g = 0; g < G; ++g) {
-                            later.lanes[g] = need_second[g];
-                            later.t0[g] = simd::max(t0[g], t_plane[g] - slack[g]);
-                            later.t1[g] = t1[g];
-                            lanes[g] = need_first[g];
-                            t1[g] = simd::min(t1[g], t_plane[g] + slack[g]);
-                        }
-                        node_index = first;
-                    }
-                    continue;
-                }
+            if (!node.is_leaf()) {
                 if constexpr (Counting)
-                    for (int g = 0; g < G; ++g) leaf_visits[g] += active[g];
-                const std::uint32_t count = node.ref_count();
-                const std::uint32_t* refs = all_refs + node.first_ref();
-                // Few active lanes: each tests the leaf several triangles at a time, as a single
-                // ray does, instead of the whole packet testing one triangle at a time.
-                const int active_bits = simd::bits(active);
-                if (lane_by_lane_pays<W, G>(active_bits, count)) {
-                    leaf_lane_by_lane<W, G, AnyHit, Counting>(tree, refs, count, rays, shear, active_bits, closest,
-                                                              best_u, best_v, best_triangle, found, triangle_tests);
-                    if (AnyHit && simd::bits(found) == entered) {
-                        store_counts();
-                        return entered;
-                    }
-                    goto next_node;
+                    for (int g = 0; g < G; ++g) node_visits[g] += active[g];
+                const int axis = node.split_axis();
+                const F split = simd::splat<F>(node.split_position());
+                const std::uint32_t below = node_index + 1, above = node.above_child();
+                const std::uint32_t first = positive[axis] ? below : above;
+                const std::uint32_t second = positive[axis] ? above : below;
+                F t_plane[G], slack[G];
+                M need_first[G], need_second[G];
+                for (int g = 0; g < G; ++g) {
+                    t_plane[g] = (split - origin[axis][g]) * inverse[axis][g];
+                    slack[g] = relative * simd::abs(t_plane[g]) + error[axis][g];
+                    // The ray reaches the plane after leaving the node: first child only; it
+                    // reached the plane before entering the node: second child only.
+                    need_first[g] = active[g] & ~(t_plane[g] < t0[g] - slack[g]);
+                    need_second[g] = active[g] & ~(t_plane[g] > t1[g] + slack[g]);
                 }
-                for (std::uint32_t i = 0; i < count; ++i) {
-                    const std::uint32_t tri = refs[i];
-                    const SplatTriangle<W> corner = splat_triangle<W>(corners[tri], shear.kx, shear.ky, shear.kz);
+                if (!simd::any(need_second)) {
+                    node_index = first;
+                } else if (!simd::any(need_first)) {
+                    node_index = second;
+                } else {
+                    Todo& later = todo[todo_size++];
+                    later.node = second;
                     for (int g = 0; g < G; ++g) {
-                        if (G > 1 && !simd::any(active[g])) continue;
-                        if constexpr (Counting) triangle_tests[g] += active[g];
-                        F t, u, v;
-                        M hit = intersect_watertight_lanes(shear, g, corner, active[g], tmin[g], closest[g], t, u, v);
-                        if (!simd::any(hit)) continue;
-                        if (mesh.sliver(tri)) {
-                            for (int k = 0; k < W; ++k) {
-                                const Ray& ray = rays[W * g + k];
-                                if (hit[k] && !hit_within_bounds(corners[tri], ray.origin, ray.direction, t[k]))
-                                    hit[k] = 0;
-                            }
-                        }
-                        if (AnyHit) {
-                            found[g] |= hit;
-                            active[g] &= ~hit;
-                            continue;
-                        }
-                        const M index = simd::splat<M>(std::int32_t(tri));
-                        const M better =
-                            hit & (~found[g] | (t < closest[g]) | ((t == closest[g]) & (index < best_triangle[g])));
-                        closest[g] = simd::select(better, t, closest[g]);
-                        best_u[g] = simd::select(better, u, best_u[g]);
-                        best_v[g] = simd::select(better, v, best_v[g]);
-                        best_triangle[g] = simd::select_mask(better, index, best_triangle[g]);
-                        found[g] |= better;
+                        later.lanes[g] = need_second[g];
+                        later.t0[g] = simd::max(t0[g], t_plane[g] - slack[g]);
+                        later.t1[g] = t1[g];
+                        active[g] = need_first[g];
+                        t1[g] = simd::min(t1[g], t_plane[g] + slack[g]);
                     }
-                    if (AnyHit && simd::bits(found) == entered) {
-                        store_counts();
-                        return entered;
+                    node_index = first;
+                }
+                continue;
+            }
+            if constexpr (Counting)
+                for (int g = 0; g < G; ++g) leaf_visits[g] += active[g];
+            const std::uint32_t count = node.ref_count();
+            const std::uint32_t* refs = all_refs + node.first_ref();
+            // Few active lanes: each tests the leaf several triangles at a time, as a single
+            // ray does, instead of the whole packet testing one triangle at a time.
+            const int active_bits = simd::bits(active);
+            if (lane_by_lane_pays<W, G>(active_bits, count)) {
+                leaf_lane_by_lane<W, G, AnyHit, Counting>(tree, refs, count, rays, shear, active_bits, closest,
+                                                          best_u, best_v, best_triangle, found, triangle_tests);
+                if (AnyHit && simd::bits(found) == entered) {
+                    store_counts();
+                    return entered;
+                }
+                goto next_node;
+            }
+            for (std::uint32_t i = 0; i < count; ++i) {
+                const std::uint32_t tri = refs[i];
+                const SplatTriangle<W> corner = splat_triangle<W>(corners[tri], shear.kx, shear.ky, shear.kz);
+                for (int g = 0; g < G; ++g) {
+                    if (G > 1 && !simd::any(active[g])) continue;
+                    if constexpr (Counting) triangle_tests[g] += active[g];
+                    F t, u, v;
+                    M hit = intersect_watertight_lanes(shear, g, corner, active[g], tmin[g], closest[g], t, u, v);
+                    if (!simd::any(hit)) continue;
+                    if (mesh.sliver(tri)) {
+                        for (int k = 0; k < W; ++k) {
+                            const Ray& ray = rays[W * g + k];
+                            if (hit[k] && !hit_within_bounds(corners[tri], ray.origin, ray.direction, t[k]))
+                                hit[k] = 0;
+                        }
                     }
+                    if (AnyHit) {
+                        found[g] |= hit;
+                        active[g] &= ~hit;
+                        continue;
+                    }
+                    const M index = simd::splat<M>(std::int32_t(tri));
+                    const M better =
+                        hit & (~found[g] | (t < closest[g]) | ((t == closest[g]) & (index < best_triangle[g])));
+                    closest[g] = simd::select(better, t, closest[g]);
+                    best_u[g] = simd::select(better, u, best_u[g]);
+                    best_v[g] = simd::select(better, v, best_v[g]);
+                    best_triangle[g] = simd::select_mask(better, index, best_triangle[g]);
+                    found[g] |= better;
+                }
+                if (AnyHit && simd::bits(found) == entered) {
+                    store_counts();
+                    return entered;
                 }
             }
         next_node:
-            if (todo_size == 0) break;
-            const Todo& next = todo[--todo_size];
-            node_index = next.node;
-            for (int g = 0; g < G; ++g) {
-                lanes[g] = next.lanes[g];
-                t0[g] = next.t0[g];
-                t1[g] = next.t1[g];
-            }
+            if (!pop_next()) break;
         }
     }
     store_counts();
