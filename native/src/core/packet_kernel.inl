@@ -432,6 +432,10 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
             if constexpr (Counting)
                 for (int g = 0; g < G; ++g) leaf_visits[g] += active[g];
             const std::uint32_t count = node.ref_count();
+            if (count == 0) {  // most leaves are empty: nothing to choose or test
+                if (pop_next()) continue;
+                break;
+            }
             const std::uint32_t* refs = all_refs + node.first_ref();
             // Few active lanes: each tests the leaf several triangles at a time, as a single
             // ray does, instead of the whole packet testing one triangle at a time.
