@@ -300,42 +300,59 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
                                        Hit* hits, RayCounts* counts = nullptr) {
     using F = typename simd::Lanes<W>::f;
     using M = typename simd::Lanes<W>::m;
-    // Set up ray by ray in plain arrays, then load a group at a time: inserting single lanes
-    // into wide vectors costs a shuffle each.
+    // The rays' fields copied into plain arrays, then loaded a group at a time (inserting single
+    // lanes into wide vectors costs a shuffle each), and the set-up done a group at a time:
+    // KdTree::ray_setup's operations in its order, lane by lane, so every lane holds bit for bit
+    // the interval and error bounds the single-ray traversal starts from.
     constexpr int N = W * G;
-    alignas(64) float s_origin[3][N], s_inverse[3][N], s_error[3][N], s_t0[N], s_t1[N], s_tmin[N], s_tmax[N];
-    alignas(64) std::int32_t s_lanes[N];
+    alignas(64) float s_origin[3][N], s_direction[3][N], s_tmin[N], s_tmax[N];
     for (int i = 0; i < N; ++i) {
         const Ray& ray = rays[i];
-        Vec3f inv_dir, abs_error;
-        float enter = 0.0f, exit = 0.0f;
-        s_lanes[i] = tree.ray_setup(ray, inv_dir, abs_error, enter, exit) ? -1 : 0;
         for (int a = 0; a < 3; ++a) {
             s_origin[a][i] = ray.origin[a];
-            s_inverse[a][i] = inv_dir[a];
-            s_error[a][i] = abs_error[a];
+            s_direction[a][i] = ray.direction[a];
         }
-        s_t0[i] = enter;
-        s_t1[i] = exit;
         s_tmin[i] = ray.tmin;
         s_tmax[i] = ray.tmax;
     }
     F origin[3][G], inverse[3][G], error[3][G], t0[G], t1[G], tmin[G], closest[G], best_u[G], best_v[G];
     M lanes[G], found[G], best_triangle[G];
-    for (int g = 0; g < G; ++g) {
-        for (int a = 0; a < 3; ++a) {
-            origin[a][g] = simd::load<F>(s_origin[a] + W * g);
-            inverse[a][g] = simd::load<F>(s_inverse[a] + W * g);
-            error[a][g] = simd::load<F>(s_error[a] + W * g);
+    {
+        const BBox3f& bounds = tree.bounds();
+        const F zero = simd::splat<F>(0.0f), one = simd::splat<F>(1.0f);
+        const F relative = simd::splat<F>(KdTree::relative_slack<float>());
+        const F infinity = simd::splat<F>(std::numeric_limits<float>::infinity());
+        const F extent = simd::splat<F>(std::max(max_component(abs(bounds.lower)), max_component(abs(bounds.upper))));
+        const M in_tree = simd::splat<M>(tree.nodes().empty() ? 0 : -1);
+        for (int g = 0; g < G; ++g) {
+            tmin[g] = simd::load<F>(s_tmin + W * g);
+            closest[g] = simd::load<F>(s_tmax + W * g);
+            // The slab test against the root box (KdTree::clip_to_bounds); a NaN from 0 * inf
+            // fails every comparison and keeps the old bound, as there.
+            F enter = tmin[g], exit = closest[g];
+            for (int a = 0; a < 3; ++a) {
+                const F o = simd::load<F>(s_origin[a] + W * g), d = simd::load<F>(s_direction[a] + W * g);
+                const F inv = one / d;
+                origin[a][g] = o;
+                inverse[a][g] = inv;
+                error[a][g] = simd::select(d == zero, zero, relative * (extent + simd::abs(o)) * simd::abs(inv));
+                const F tn = (simd::splat<F>(bounds.lower[a]) - o) * inv;
+                const F tf = (simd::splat<F>(bounds.upper[a]) - o) * inv;
+                const M swap = tn > tf;
+                const F near = simd::select(swap, tf, tn), far = simd::select(swap, tn, tf);
+                enter = simd::select(near > enter, near, enter);
+                exit = simd::select(far < exit, far, exit);
+            }
+            const M bounded = ~((enter == infinity) | (exit == -infinity));
+            const F slack = relative * simd::max(simd::abs(enter), simd::abs(exit)) +
+                            simd::max(error[0][g], simd::max(error[1][g], error[2][g]));
+            t0[g] = simd::max(tmin[g], enter - slack);
+            t1[g] = simd::min(closest[g], exit + slack);
+            lanes[g] = in_tree & bounded & (t0[g] <= t1[g]);
+            found[g] = simd::splat<M>(0);
+            best_triangle[g] = simd::splat<M>(-1);
+            best_u[g] = best_v[g] = simd::splat<F>(0.0f);
         }
-        t0[g] = simd::load<F>(s_t0 + W * g);
-        t1[g] = simd::load<F>(s_t1 + W * g);
-        tmin[g] = simd::load<F>(s_tmin + W * g);
-        closest[g] = simd::load<F>(s_tmax + W * g);
-        lanes[g] = simd::load<M>(s_lanes + W * g);
-        found[g] = simd::splat<M>(0);
-        best_triangle[g] = simd::splat<M>(-1);
-        best_u[g] = best_v[g] = simd::splat<F>(0.0f);
     }
     // Per-lane counters, counted down by the active masks (a true lane is -1).
     M node_visits[G], leaf_visits[G], triangle_tests[G];
