@@ -245,23 +245,51 @@ KDCAST_SIMD_INLINE M intersect_watertight_lanes(const PacketShear<W, G>& s, int 
 
 // Whether the W*G rays can share a packet: every direction component nonzero, with ray 0's
 // signs, and the same axis order for the watertight shear. When they can, `shear` holds their
-// shear constants (built once here, used by the traversal).
+// shear constants (built once here, used by the traversal). Checked and built a group of lanes
+// at a time: each lane makes RayShear's comparisons and divisions (triangle.hpp), so its axes
+// agree with ray 0's exactly when RayShear's would and its constants are bit for bit RayShear's.
 template <int W, int G>
 KDCAST_SIMD_INLINE bool packet_shear(const Ray* rays, PacketShear<W, G>& shear) {
-    const Vec3f& d0 = rays[0].direction;
-    for (int i = 0; i < W * G; ++i) {
-        const Vec3f& d = rays[i].direction;
-        if (d.x == 0.0f || d.y == 0.0f || d.z == 0.0f) return false;
-        if ((d.x > 0.0f) != (d0.x > 0.0f) || (d.y > 0.0f) != (d0.y > 0.0f) || (d.z > 0.0f) != (d0.z > 0.0f))
-            return false;
-        const RayShear s(rays[i]);
-        if (i == 0) {
-            shear.kx = s.kx; shear.ky = s.ky; shear.kz = s.kz;
-        } else if (s.kx != shear.kx || s.ky != shear.ky || s.kz != shear.kz) {
-            return false;
+    using F = typename simd::Lanes<W>::f;
+    using M = typename simd::Lanes<W>::m;
+    constexpr int N = W * G;
+    alignas(64) float origin[3][N], direction[3][N];
+    for (int i = 0; i < N; ++i)
+        for (int a = 0; a < 3; ++a) {
+            origin[a][i] = rays[i].origin[a];
+            direction[a][i] = rays[i].direction[a];
         }
-        shear.sx[i] = s.sx; shear.sy[i] = s.sy; shear.sz[i] = s.sz;
-        shear.ox[i] = s.ox; shear.oy[i] = s.oy; shear.oz[i] = s.oz;
+    const RayShear first(rays[0]);
+    shear.kx = first.kx; shear.ky = first.ky; shear.kz = first.kz;
+    const int kx = first.kx, ky = first.ky, kz = first.kz;
+    // RayShear's axes follow from the major axis (max_axis) and the sign of that component.
+    const auto all_if = [](bool b) { return simd::splat<M>(b ? -1 : 0); };
+    const M positive0[3] = {all_if(direction[0][0] > 0.0f), all_if(direction[1][0] > 0.0f),
+                            all_if(direction[2][0] > 0.0f)};
+    const M negative_major0 = all_if(direction[kz][0] < 0.0f);
+    const F zero = simd::splat<F>(0.0f), one = simd::splat<F>(1.0f);
+    M differs = simd::splat<M>(0);
+    F d[3][G];
+    for (int g = 0; g < G; ++g) {
+        for (int a = 0; a < 3; ++a) {
+            d[a][g] = simd::load<F>(direction[a] + W * g);
+            differs |= (d[a][g] == zero) | ((d[a][g] > zero) ^ positive0[a]);
+        }
+        // max_axis lane by lane: x if x >= y and x >= z, else y if y >= z, else z (NaN: z).
+        const F ax = simd::abs(d[0][g]), ay = simd::abs(d[1][g]), az = simd::abs(d[2][g]);
+        const M x_at_least_y = ax >= ay;
+        const M major_x = x_at_least_y & (ax >= az), major_y = ~x_at_least_y & (ay >= az);
+        const M major = kz == 0 ? major_x : kz == 1 ? major_y : ~(major_x | major_y);
+        differs |= ~major | ((d[kz][g] < zero) ^ negative_major0);
+    }
+    if (simd::any(differs)) return false;
+    for (int g = 0; g < G; ++g) {
+        simd::store(shear.sx + W * g, F(d[kx][g] / d[kz][g]));
+        simd::store(shear.sy + W * g, F(d[ky][g] / d[kz][g]));
+        simd::store(shear.sz + W * g, F(one / d[kz][g]));
+        simd::store(shear.ox + W * g, simd::load<F>(origin[kx] + W * g));
+        simd::store(shear.oy + W * g, simd::load<F>(origin[ky] + W * g));
+        simd::store(shear.oz + W * g, simd::load<F>(origin[kz] + W * g));
     }
     return true;
 }
