@@ -115,7 +115,7 @@ def reset_scene(kind="the_scene", goal=1000):
         bpy.ops.object.mode_set(mode="OBJECT")
     for collection in (bpy.data.objects, bpy.data.meshes, bpy.data.curves, bpy.data.materials,
                        bpy.data.cameras, bpy.data.lights, bpy.data.collections,
-                       bpy.data.images, bpy.data.texts):
+                       bpy.data.images, bpy.data.texts, bpy.data.node_groups):
         if len(collection):
             bpy.data.batch_remove(list(collection))
     scene = bpy.context.scene
@@ -145,6 +145,8 @@ def reset_scene(kind="the_scene", goal=1000):
         import goal_scene
         built = goal_scene.build_goal_scene(goal, scene)
         info["objects"] = sorted(built["objects"])
+    elif kind == "scatter":
+        info["objects"] = _scatter_scene()
     elif kind != "empty":
         raise ValueError("unknown scene kind {!r}".format(kind))
     for obj in scene.objects:
@@ -154,6 +156,24 @@ def reset_scene(kind="the_scene", goal=1000):
     info["triangles"] = triangle_count()
     _redraw()
     return info
+
+
+def _scatter_scene(rows=4, columns=5):
+    """A geometry-nodes Instance on Points of one pebble (rows x columns instances, the carrier
+    turned and squashed) on a floor, with a camera and a light: an instanced scene."""
+    import scenes
+    pebble = scenes.uv_sphere("Pebble", radius=0.5, segments=12, rings=6, location=(0, 0, 20))
+    scenes.assign(pebble, scenes.principled_material("Green", (0.1, 0.7, 0.2)))
+    pebble.hide_render = True  # only its instances show
+    pebble.hide_set(True)
+    points = [(x, y, 0.3) for x in np.linspace(-3, 3, columns) for y in np.linspace(-2, 2, rows)]
+    scenes.gn_scatter("Scatter", pebble, points, scale=0.6, rotation=(0.1, 0.0, 0.5),
+                      object_scale=(1.0, 1.3, 0.8))
+    floor = scenes.grid("Floor", cells=12)
+    scenes.assign(floor, scenes.principled_material("Grey", (0.6, 0.6, 0.6)))
+    scenes.camera(location=(0.5, -9.0, 6.0), target=(0.0, 0.0, 0.3))
+    scenes.point_light(location=(2.0, -3.0, 6.0))
+    return sorted(obj.name for obj in bpy.context.scene.objects)
 
 
 def triangle_count(names=None):
@@ -431,6 +451,15 @@ def image_samples(name="kdcast Preview", step=16, uniform=3):
     return samples
 
 
+def image_rgb(name="kdcast Preview"):
+    """An image's pixels as [rows][columns][r, g, b] bytes, bottom row first."""
+    found = bpy.data.images[name]
+    width, height = found.size
+    pixels = np.empty(width * height * found.channels, np.float32)
+    found.pixels.foreach_get(pixels)
+    return np.rint(pixels.reshape(height, width, found.channels)[..., :3] * 255).astype(int).tolist()
+
+
 def image_bytes_summary(name="kdcast Preview"):
     """How many pixels of an image are the background (64 grey) and how many are pure white."""
     found = bpy.data.images[name]
@@ -522,57 +551,6 @@ def info_reports():
         wm.clipboard = clipboard_before
 
 
-class _RecordingLayout:
-    """Stands in for bpy.types.UILayout while a panel draws: records what it would show.
-
-    Each entry: kind ("label", "prop", "operator", "progress", ...), its text as Blender would
-    show it (a prop's name unless ``text=`` overrides it), the property or operator, whether
-    ``use_property_split`` was on, and the panel. Layout calls it does not know return a child.
-    """
-
-    def __init__(self, log, panel, split=False):
-        self._log, self._panel = log, panel
-        self.use_property_split = split
-        self.use_property_decorate = True
-
-    def _child(self, *args, **kwargs):
-        return _RecordingLayout(self._log, self._panel, self.use_property_split)
-
-    row = column = box = split = grid_flow = column_flow = _child
-
-    def _record(self, kind, text, name=None, **extra):
-        self._log.append(dict(kind=kind, text=text, name=name, panel=self._panel,
-                              split=bool(self.use_property_split), **extra))
-
-    def label(self, text="", icon="NONE", **kwargs):
-        self._record("label", text)
-
-    def prop(self, data, name, text=None, **kwargs):
-        prop = data.bl_rna.properties[name]
-        self._record("prop", prop.name if text is None else text, name,
-                     type=prop.type, toggle=bool(kwargs.get("toggle")) or kwargs.get("expand", False))
-
-    def operator(self, idname, text=None, **kwargs):
-        module, name = idname.split(".")
-        op_class = getattr(bpy.types, "{}_OT_{}".format(module.upper(), name), None)
-        label = op_class.bl_label if op_class is not None else idname
-        self._record("operator", label if text is None else text, idname)
-
-        class Properties:
-            def __setattr__(self, key, value):
-                pass
-        return Properties()
-
-    def progress(self, factor=0.0, text="", **kwargs):
-        self._record("progress", text)
-
-    def __getattr__(self, name):  # separator(), template_*(), ...: recorded by name
-        def call(*args, **kwargs):
-            self._record(name, kwargs.get("text", ""))
-            return self._child()
-        return call
-
-
 def kdtree_panels():
     """The registered panel classes of the sidebar's Kd-tree tab: parents before children."""
     panels = []
@@ -587,16 +565,13 @@ def kdtree_panels():
 
 def panel_items():
     """What the kdcast panels of the 3D Viewport's sidebar draw now, main panel first."""
+    from recording_layout import draw_panel  # tests/blender/recording_layout.py
     log = []
-    context = bpy.context
     for cls in kdtree_panels():
-        if hasattr(cls, "poll") and not cls.poll(context):
-            continue
-        for method in ("draw_header", "draw"):
-            if hasattr(cls, method):
-                stand_in = type("PanelStandIn", (), {"__getattr__": lambda self, n, c=cls: getattr(c, n)})()
-                stand_in.layout = _RecordingLayout(log, cls.bl_label)
-                getattr(cls, method)(stand_in, context)
+        if not hasattr(cls, "poll") or cls.poll(bpy.context):
+            draw_panel(cls, log)
+    for entry in log:  # plain JSON for the channel
+        entry.pop("properties", None)
     return log
 
 
