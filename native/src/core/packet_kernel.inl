@@ -245,23 +245,51 @@ KDCAST_SIMD_INLINE M intersect_watertight_lanes(const PacketShear<W, G>& s, int 
 
 // Whether the W*G rays can share a packet: every direction component nonzero, with ray 0's
 // signs, and the same axis order for the watertight shear. When they can, `shear` holds their
-// shear constants (built once here, used by the traversal).
+// shear constants (built once here, used by the traversal). Checked and built a group of lanes
+// at a time: each lane makes RayShear's comparisons and divisions (triangle.hpp), so its axes
+// agree with ray 0's exactly when RayShear's would and its constants are bit for bit RayShear's.
 template <int W, int G>
 KDCAST_SIMD_INLINE bool packet_shear(const Ray* rays, PacketShear<W, G>& shear) {
-    const Vec3f& d0 = rays[0].direction;
-    for (int i = 0; i < W * G; ++i) {
-        const Vec3f& d = rays[i].direction;
-        if (d.x == 0.0f || d.y == 0.0f || d.z == 0.0f) return false;
-        if ((d.x > 0.0f) != (d0.x > 0.0f) || (d.y > 0.0f) != (d0.y > 0.0f) || (d.z > 0.0f) != (d0.z > 0.0f))
-            return false;
-        const RayShear s(rays[i]);
-        if (i == 0) {
-            shear.kx = s.kx; shear.ky = s.ky; shear.kz = s.kz;
-        } else if (s.kx != shear.kx || s.ky != shear.ky || s.kz != shear.kz) {
-            return false;
+    using F = typename simd::Lanes<W>::f;
+    using M = typename simd::Lanes<W>::m;
+    constexpr int N = W * G;
+    alignas(64) float origin[3][N], direction[3][N];
+    for (int i = 0; i < N; ++i)
+        for (int a = 0; a < 3; ++a) {
+            origin[a][i] = rays[i].origin[a];
+            direction[a][i] = rays[i].direction[a];
         }
-        shear.sx[i] = s.sx; shear.sy[i] = s.sy; shear.sz[i] = s.sz;
-        shear.ox[i] = s.ox; shear.oy[i] = s.oy; shear.oz[i] = s.oz;
+    const RayShear first(rays[0]);
+    shear.kx = first.kx; shear.ky = first.ky; shear.kz = first.kz;
+    const int kx = first.kx, ky = first.ky, kz = first.kz;
+    // RayShear's axes follow from the major axis (max_axis) and the sign of that component.
+    const auto all_if = [](bool b) { return simd::splat<M>(b ? -1 : 0); };
+    const M positive0[3] = {all_if(direction[0][0] > 0.0f), all_if(direction[1][0] > 0.0f),
+                            all_if(direction[2][0] > 0.0f)};
+    const M negative_major0 = all_if(direction[kz][0] < 0.0f);
+    const F zero = simd::splat<F>(0.0f), one = simd::splat<F>(1.0f);
+    M differs = simd::splat<M>(0);
+    F d[3][G];
+    for (int g = 0; g < G; ++g) {
+        for (int a = 0; a < 3; ++a) {
+            d[a][g] = simd::load<F>(direction[a] + W * g);
+            differs |= (d[a][g] == zero) | ((d[a][g] > zero) ^ positive0[a]);
+        }
+        // max_axis lane by lane: x if x >= y and x >= z, else y if y >= z, else z (NaN: z).
+        const F ax = simd::abs(d[0][g]), ay = simd::abs(d[1][g]), az = simd::abs(d[2][g]);
+        const M x_at_least_y = ax >= ay;
+        const M major_x = x_at_least_y & (ax >= az), major_y = ~x_at_least_y & (ay >= az);
+        const M major = kz == 0 ? major_x : kz == 1 ? major_y : ~(major_x | major_y);
+        differs |= ~major | ((d[kz][g] < zero) ^ negative_major0);
+    }
+    if (simd::any(differs)) return false;
+    for (int g = 0; g < G; ++g) {
+        simd::store(shear.sx + W * g, F(d[kx][g] / d[kz][g]));
+        simd::store(shear.sy + W * g, F(d[ky][g] / d[kz][g]));
+        simd::store(shear.sz + W * g, F(one / d[kz][g]));
+        simd::store(shear.ox + W * g, simd::load<F>(origin[kx] + W * g));
+        simd::store(shear.oy + W * g, simd::load<F>(origin[ky] + W * g));
+        simd::store(shear.oz + W * g, simd::load<F>(origin[kz] + W * g));
     }
     return true;
 }
@@ -300,42 +328,59 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
                                        Hit* hits, RayCounts* counts = nullptr) {
     using F = typename simd::Lanes<W>::f;
     using M = typename simd::Lanes<W>::m;
-    // Set up ray by ray in plain arrays, then load a group at a time: inserting single lanes
-    // into wide vectors costs a shuffle each.
+    // The rays' fields copied into plain arrays, then loaded a group at a time (inserting single
+    // lanes into wide vectors costs a shuffle each), and the set-up done a group at a time:
+    // KdTree::ray_setup's operations in its order, lane by lane, so every lane holds bit for bit
+    // the interval and error bounds the single-ray traversal starts from.
     constexpr int N = W * G;
-    alignas(64) float s_origin[3][N], s_inverse[3][N], s_error[3][N], s_t0[N], s_t1[N], s_tmin[N], s_tmax[N];
-    alignas(64) std::int32_t s_lanes[N];
+    alignas(64) float s_origin[3][N], s_direction[3][N], s_tmin[N], s_tmax[N];
     for (int i = 0; i < N; ++i) {
         const Ray& ray = rays[i];
-        Vec3f inv_dir, abs_error;
-        float enter = 0.0f, exit = 0.0f;
-        s_lanes[i] = tree.ray_setup(ray, inv_dir, abs_error, enter, exit) ? -1 : 0;
         for (int a = 0; a < 3; ++a) {
             s_origin[a][i] = ray.origin[a];
-            s_inverse[a][i] = inv_dir[a];
-            s_error[a][i] = abs_error[a];
+            s_direction[a][i] = ray.direction[a];
         }
-        s_t0[i] = enter;
-        s_t1[i] = exit;
         s_tmin[i] = ray.tmin;
         s_tmax[i] = ray.tmax;
     }
     F origin[3][G], inverse[3][G], error[3][G], t0[G], t1[G], tmin[G], closest[G], best_u[G], best_v[G];
     M lanes[G], found[G], best_triangle[G];
-    for (int g = 0; g < G; ++g) {
-        for (int a = 0; a < 3; ++a) {
-            origin[a][g] = simd::load<F>(s_origin[a] + W * g);
-            inverse[a][g] = simd::load<F>(s_inverse[a] + W * g);
-            error[a][g] = simd::load<F>(s_error[a] + W * g);
+    {
+        const BBox3f& bounds = tree.bounds();
+        const F zero = simd::splat<F>(0.0f), one = simd::splat<F>(1.0f);
+        const F relative = simd::splat<F>(KdTree::relative_slack<float>());
+        const F infinity = simd::splat<F>(std::numeric_limits<float>::infinity());
+        const F extent = simd::splat<F>(std::max(max_component(abs(bounds.lower)), max_component(abs(bounds.upper))));
+        const M in_tree = simd::splat<M>(tree.nodes().empty() ? 0 : -1);
+        for (int g = 0; g < G; ++g) {
+            tmin[g] = simd::load<F>(s_tmin + W * g);
+            closest[g] = simd::load<F>(s_tmax + W * g);
+            // The slab test against the root box (KdTree::clip_to_bounds); a NaN from 0 * inf
+            // fails every comparison and keeps the old bound, as there.
+            F enter = tmin[g], exit = closest[g];
+            for (int a = 0; a < 3; ++a) {
+                const F o = simd::load<F>(s_origin[a] + W * g), d = simd::load<F>(s_direction[a] + W * g);
+                const F inv = one / d;
+                origin[a][g] = o;
+                inverse[a][g] = inv;
+                error[a][g] = simd::select(d == zero, zero, relative * (extent + simd::abs(o)) * simd::abs(inv));
+                const F tn = (simd::splat<F>(bounds.lower[a]) - o) * inv;
+                const F tf = (simd::splat<F>(bounds.upper[a]) - o) * inv;
+                const M swap = tn > tf;
+                const F near = simd::select(swap, tf, tn), far = simd::select(swap, tn, tf);
+                enter = simd::select(near > enter, near, enter);
+                exit = simd::select(far < exit, far, exit);
+            }
+            const M bounded = ~((enter == infinity) | (exit == -infinity));
+            const F slack = relative * simd::max(simd::abs(enter), simd::abs(exit)) +
+                            simd::max(error[0][g], simd::max(error[1][g], error[2][g]));
+            t0[g] = simd::max(tmin[g], enter - slack);
+            t1[g] = simd::min(closest[g], exit + slack);
+            lanes[g] = in_tree & bounded & (t0[g] <= t1[g]);
+            found[g] = simd::splat<M>(0);
+            best_triangle[g] = simd::splat<M>(-1);
+            best_u[g] = best_v[g] = simd::splat<F>(0.0f);
         }
-        t0[g] = simd::load<F>(s_t0 + W * g);
-        t1[g] = simd::load<F>(s_t1 + W * g);
-        tmin[g] = simd::load<F>(s_tmin + W * g);
-        closest[g] = simd::load<F>(s_tmax + W * g);
-        lanes[g] = simd::load<M>(s_lanes + W * g);
-        found[g] = simd::splat<M>(0);
-        best_triangle[g] = simd::splat<M>(-1);
-        best_u[g] = best_v[g] = simd::splat<F>(0.0f);
     }
     // Per-lane counters, counted down by the active masks (a true lane is -1).
     M node_visits[G], leaf_visits[G], triangle_tests[G];
@@ -369,113 +414,123 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
         Todo todo[KdTree::max_supported_depth + 1];
         int todo_size = 0;
         std::uint32_t node_index = 0;
+        // The lanes that work on the current node. A lane whose hit is closer than a node's entry
+        // skips it (kdtree.hpp says why); for an any-hit query, a lane that hit anything is done.
+        // Only a leaf changes the hits, and a leaf is always followed by a pop, the only step that
+        // changes the entry distances: so the mask is worked out after each pop, and on the way
+        // down it is what the interior steps hand on (never empty, they only go where a lane goes).
+        M active[G];
+        for (int g = 0; g < G; ++g) active[g] = lanes[g];  // no hits yet
+        // Moves to the nearest deferred node some lane still needs; false when there is none.
+        const auto pop_next = [&]() -> bool {
+            while (todo_size > 0) {
+                const Todo& next = todo[--todo_size];
+                node_index = next.node;
+                for (int g = 0; g < G; ++g) {
+                    t0[g] = next.t0[g];
+                    t1[g] = next.t1[g];
+                    active[g] = AnyHit ? next.lanes[g] & ~found[g]
+                                       : next.lanes[g] & ~(found[g] & (closest[g] < t0[g]));
+                }
+                if (simd::any(active)) return true;
+            }
+            return false;
+        };
         for (;;) {
-            // A lane whose hit is closer than this node's entry skips it (kdtree.hpp says why);
-            // for an any-hit query, a lane that hit anything is done.
-            M active[G];
-            for (int g = 0; g < G; ++g)
-                active[g] = AnyHit ? lanes[g] & ~found[g] : lanes[g] & ~(found[g] & (closest[g] < t0[g]));
             const KdNode node = nodes[node_index];
-            if (simd::any(active)) {
-                if (!node.is_leaf()) {
-                    if constexpr (Counting)
-                        for (int g = 0; g < G; ++g) node_visits[g] += active[g];
-                    const int axis = node.split_axis();
-                    const F split = simd::splat<F>(node.split_position());
-                    const std::uint32_t below = node_index + 1, above = node.above_child();
-                    const std::uint32_t first = positive[axis] ? below : above;
-                    const std::uint32_t second = positive[axis] ? above : below;
-                    F t_plane[G], slack[G];
-                    M need_first[G], need_second[G];
-                    for (int g = 0; g < G; ++g) {
-                        t_plane[g] = (split - origin[axis][g]) * inverse[axis][g];
-                        slack[g] = relative * simd::abs(t_plane[g]) + error[axis][g];
-                        // The ray reaches the plane after leaving the node: first child only; it
-                        // reached the plane before entering the node: second child only.
-                        need_first[g] = active[g] & ~(t_plane[g] < t0[g] - slack[g]);
-                        need_second[g] = active[g] & ~(t_plane[g] > t1[g] + slack[g]);
-                    }
-                    if (!simd::any(need_second)) {
-                        node_index = first;
-                        for (int g = 0; g < G; ++g) lanes[g] = active[g];
-                    } else if (!simd::any(need_first)) {
-                        node_index = second;
-                        for (int g = 0; g < G; ++g) lanes[g] = active[g];
-                    } else {
-                        Todo& later = todo[todo_size++];
-                        later.node = second;
-                        for (int g = 0; g < G; ++g) {
-                            later.lanes[g] = need_second[g];
-                            later.t0[g] = simd::max(t0[g], t_plane[g] - slack[g]);
-                            later.t1[g] = t1[g];
-                            lanes[g] = need_first[g];
-                            t1[g] = simd::min(t1[g], t_plane[g] + slack[g]);
-                        }
-                        node_index = first;
-                    }
-                    continue;
-                }
+            if (!node.is_leaf()) {
                 if constexpr (Counting)
-                    for (int g = 0; g < G; ++g) leaf_visits[g] += active[g];
-                const std::uint32_t count = node.ref_count();
-                const std::uint32_t* refs = all_refs + node.first_ref();
-                // Few active lanes: each tests the leaf several triangles at a time, as a single
-                // ray does, instead of the whole packet testing one triangle at a time.
-                const int active_bits = simd::bits(active);
-                if (lane_by_lane_pays<W, G>(active_bits, count)) {
-                    leaf_lane_by_lane<W, G, AnyHit, Counting>(tree, refs, count, rays, shear, active_bits, closest,
-                                                              best_u, best_v, best_triangle, found, triangle_tests);
-                    if (AnyHit && simd::bits(found) == entered) {
-                        store_counts();
-                        return entered;
-                    }
-                    goto next_node;
+                    for (int g = 0; g < G; ++g) node_visits[g] += active[g];
+                const int axis = node.split_axis();
+                const F split = simd::splat<F>(node.split_position());
+                const std::uint32_t below = node_index + 1, above = node.above_child();
+                const std::uint32_t first = positive[axis] ? below : above;
+                const std::uint32_t second = positive[axis] ? above : below;
+                F t_plane[G], slack[G];
+                M need_first[G], need_second[G];
+                for (int g = 0; g < G; ++g) {
+                    t_plane[g] = (split - origin[axis][g]) * inverse[axis][g];
+                    slack[g] = relative * simd::abs(t_plane[g]) + error[axis][g];
+                    // The ray reaches the plane after leaving the node: first child only; it
+                    // reached the plane before entering the node: second child only.
+                    need_first[g] = active[g] & ~(t_plane[g] < t0[g] - slack[g]);
+                    need_second[g] = active[g] & ~(t_plane[g] > t1[g] + slack[g]);
                 }
-                for (std::uint32_t i = 0; i < count; ++i) {
-                    const std::uint32_t tri = refs[i];
-                    const SplatTriangle<W> corner = splat_triangle<W>(corners[tri], shear.kx, shear.ky, shear.kz);
+                if (!simd::any(need_second)) {
+                    node_index = first;
+                } else if (!simd::any(need_first)) {
+                    node_index = second;
+                } else {
+                    Todo& later = todo[todo_size++];
+                    later.node = second;
                     for (int g = 0; g < G; ++g) {
-                        if (G > 1 && !simd::any(active[g])) continue;
-                        if constexpr (Counting) triangle_tests[g] += active[g];
-                        F t, u, v;
-                        M hit = intersect_watertight_lanes(shear, g, corner, active[g], tmin[g], closest[g], t, u, v);
-                        if (!simd::any(hit)) continue;
-                        if (mesh.sliver(tri)) {
-                            for (int k = 0; k < W; ++k) {
-                                const Ray& ray = rays[W * g + k];
-                                if (hit[k] && !hit_within_bounds(corners[tri], ray.origin, ray.direction, t[k]))
-                                    hit[k] = 0;
-                            }
-                        }
-                        if (AnyHit) {
-                            found[g] |= hit;
-                            active[g] &= ~hit;
-                            continue;
-                        }
-                        const M index = simd::splat<M>(std::int32_t(tri));
-                        const M better =
-                            hit & (~found[g] | (t < closest[g]) | ((t == closest[g]) & (index < best_triangle[g])));
-                        closest[g] = simd::select(better, t, closest[g]);
-                        best_u[g] = simd::select(better, u, best_u[g]);
-                        best_v[g] = simd::select(better, v, best_v[g]);
-                        best_triangle[g] = simd::select_mask(better, index, best_triangle[g]);
-                        found[g] |= better;
+                        later.lanes[g] = need_second[g];
+                        later.t0[g] = simd::max(t0[g], t_plane[g] - slack[g]);
+                        later.t1[g] = t1[g];
+                        active[g] = need_first[g];
+                        t1[g] = simd::min(t1[g], t_plane[g] + slack[g]);
                     }
-                    if (AnyHit && simd::bits(found) == entered) {
-                        store_counts();
-                        return entered;
+                    node_index = first;
+                }
+                continue;
+            }
+            if constexpr (Counting)
+                for (int g = 0; g < G; ++g) leaf_visits[g] += active[g];
+            const std::uint32_t count = node.ref_count();
+            if (count == 0) {  // most leaves are empty: nothing to choose or test
+                if (pop_next()) continue;
+                break;
+            }
+            const std::uint32_t* refs = all_refs + node.first_ref();
+            // Few active lanes: each tests the leaf several triangles at a time, as a single
+            // ray does, instead of the whole packet testing one triangle at a time.
+            const int active_bits = simd::bits(active);
+            if (lane_by_lane_pays<W, G>(active_bits, count)) {
+                leaf_lane_by_lane<W, G, AnyHit, Counting>(tree, refs, count, rays, shear, active_bits, closest,
+                                                          best_u, best_v, best_triangle, found, triangle_tests);
+                if (AnyHit && simd::bits(found) == entered) {
+                    store_counts();
+                    return entered;
+                }
+                goto next_node;
+            }
+            for (std::uint32_t i = 0; i < count; ++i) {
+                const std::uint32_t tri = refs[i];
+                const SplatTriangle<W> corner = splat_triangle<W>(corners[tri], shear.kx, shear.ky, shear.kz);
+                for (int g = 0; g < G; ++g) {
+                    if (G > 1 && !simd::any(active[g])) continue;
+                    if constexpr (Counting) triangle_tests[g] += active[g];
+                    F t, u, v;
+                    M hit = intersect_watertight_lanes(shear, g, corner, active[g], tmin[g], closest[g], t, u, v);
+                    if (!simd::any(hit)) continue;
+                    if (mesh.sliver(tri)) {
+                        for (int k = 0; k < W; ++k) {
+                            const Ray& ray = rays[W * g + k];
+                            if (hit[k] && !hit_within_bounds(corners[tri], ray.origin, ray.direction, t[k]))
+                                hit[k] = 0;
+                        }
                     }
+                    if (AnyHit) {
+                        found[g] |= hit;
+                        active[g] &= ~hit;
+                        continue;
+                    }
+                    const M index = simd::splat<M>(std::int32_t(tri));
+                    const M better =
+                        hit & (~found[g] | (t < closest[g]) | ((t == closest[g]) & (index < best_triangle[g])));
+                    closest[g] = simd::select(better, t, closest[g]);
+                    best_u[g] = simd::select(better, u, best_u[g]);
+                    best_v[g] = simd::select(better, v, best_v[g]);
+                    best_triangle[g] = simd::select_mask(better, index, best_triangle[g]);
+                    found[g] |= better;
+                }
+                if (AnyHit && simd::bits(found) == entered) {
+                    store_counts();
+                    return entered;
                 }
             }
         next_node:
-            if (todo_size == 0) break;
-            const Todo& next = todo[--todo_size];
-            node_index = next.node;
-            for (int g = 0; g < G; ++g) {
-                lanes[g] = next.lanes[g];
-                t0[g] = next.t0[g];
-                t1[g] = next.t1[g];
-            }
+            if (!pop_next()) break;
         }
     }
     store_counts();
