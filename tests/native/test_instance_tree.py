@@ -45,7 +45,7 @@ BUILD = st.fixed_dictionaries({
 
 
 @st.composite
-def instanced_scenes(draw, max_instances=24, max_rays=150):
+def instanced_scenes(draw, max_instances=24, max_rays=150, min_instances=0):
     seed = draw(st.integers(0, 2**32 - 1))
     rng = np.random.default_rng(seed)
     library = mesh_library(rng)
@@ -55,7 +55,7 @@ def instanced_scenes(draw, max_instances=24, max_rays=150):
                                   ("rotation", "mirror"), ("non_uniform", "shear"), ("tiny", "rotation"),
                                   ("huge", "translation")]))
     centre = np.array(draw(st.sampled_from(CENTRES)))
-    instances = draw(st.integers(0, max_instances))
+    instances = draw(st.integers(min_instances, max_instances))
     spread = draw(st.sampled_from([4.0, 1.0, 0.0]))  # 0: every instance around one point, overlapping
     duplicates = draw(st.integers(0, 3))
     instance_mesh, matrices = instancing.random_scene(rng, meshes, instances, kinds, spread, centre, duplicates)

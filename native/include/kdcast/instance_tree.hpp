@@ -155,6 +155,11 @@ private:
         const KdTree* mesh;
     };
 
+    // Planes per axis the top level tries at nodes of many instances (SweepBuilder::build_binned),
+    // in the first build and in moved() alike, so an update is the tree a fresh build gives, and is
+    // mostly the world boxes rather than event sorts.
+    static constexpr std::uint32_t top_bins = 32;
+
     void place(std::vector<Affine3> to_world, BuildMonitor* monitor);
 
     template <bool AnyHit, class Counters>

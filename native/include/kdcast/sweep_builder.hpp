@@ -167,6 +167,11 @@ public:
     // faces per axis, and a box clipped to a voxel is box ∩ voxel, so `clip` changes nothing.
     // Empty boxes get no reference. max_depth < 0 picks default_max_depth(boxes.size()).
     BoxTree build(const std::vector<BBox3f>& boxes, BuildMonitor* monitor = nullptr) const;
+    // The same tree structure, nodes, references and stats, but nodes of many boxes try `bins`
+    // equally spaced planes per axis (and the two that cut off empty space) instead of every box
+    // face: no event sort, so several times faster at the top levels, at a slightly higher SAH
+    // cost. InstanceTree::update() uses it. bins = 0 is build().
+    BoxTree build_binned(const std::vector<BBox3f>& boxes, std::uint32_t bins, BuildMonitor* monitor = nullptr) const;
 
     // Runs the steps at a single node (the voxel given) without recursing.
     SweepTrace trace(const Mesh& mesh, const BBox3f& voxel) const;

@@ -241,6 +241,60 @@ py::array_t<double> instance_matrices(const InstanceTree& tree) {
 
 }  // namespace
 
+// The top-level builder on its own, for tests that pin it on hand-made boxes: (node lower, node
+// upper, depth, per node the leaf's box indices or None, stats) in pre-order, like InstanceTree's.
+py::tuple box_tree(const py::array_t<float, py::array::c_style | py::array::forcecast>& lower,
+                   const py::array_t<float, py::array::c_style | py::array::forcecast>& upper, int bins,
+                   double traversal_cost, double intersection_cost, double empty_bonus, std::optional<int> max_depth) {
+    if (lower.ndim() != 2 || lower.shape(1) != 3 || upper.ndim() != 2 || upper.shape(1) != 3 ||
+        lower.shape(0) != upper.shape(0))
+        throw py::value_error("lower and upper must be (N, 3) arrays of the same shape");
+    if (bins < 0) throw py::value_error("bins must be >= 0");
+    SweepConfig config = make_config(traversal_cost, intersection_cost, empty_bonus, max_depth, true, py::int_(1));
+    config.leaf_block = 1;
+    std::vector<BBox3f> boxes(std::size_t(lower.shape(0)));
+    for (std::size_t i = 0; i < boxes.size(); ++i)
+        for (int k = 0; k < 3; ++k) {
+            boxes[i].lower[k] = lower.data()[3 * i + std::size_t(k)];
+            boxes[i].upper[k] = upper.data()[3 * i + std::size_t(k)];
+        }
+    BoxTree top;
+    {
+        py::gil_scoped_release release;
+        top = SweepBuilder(config).build_binned(boxes, std::uint32_t(bins));
+    }
+    const py::ssize_t n = py::ssize_t(top.nodes().size());
+    py::array_t<float> node_lower({n, py::ssize_t(3)}), node_upper({n, py::ssize_t(3)});
+    py::array_t<std::int32_t> depth(n);
+    py::list leaves;
+    std::size_t i = 0;
+    top.for_each_node([&](std::uint32_t index, const BBox3f& box, int node_depth) {
+        for (int k = 0; k < 3; ++k) {
+            node_lower.mutable_data()[3 * i + std::size_t(k)] = box.lower[k];
+            node_upper.mutable_data()[3 * i + std::size_t(k)] = box.upper[k];
+        }
+        depth.mutable_data()[i++] = node_depth;
+        const KdNode& node = top.nodes()[index];
+        if (!node.is_leaf()) {
+            leaves.append(py::none());
+            return;
+        }
+        py::array_t<std::int32_t> ids(py::ssize_t(node.ref_count()));
+        for (std::uint32_t r = 0; r < node.ref_count(); ++r) ids.mutable_data()[r] = std::int32_t(top.refs()[node.first_ref() + r]);
+        leaves.append(ids);
+    });
+    const KdTreeStats& s = top.stats();
+    py::dict stats;
+    stats["nodes"] = s.nodes;
+    stats["leaves"] = s.leaves;
+    stats["empty_leaves"] = s.empty_leaves;
+    stats["references"] = s.references;
+    stats["min_depth"] = s.min_depth;
+    stats["max_depth"] = s.max_depth;
+    stats["sah_cost"] = s.sah_cost;
+    return py::make_tuple(node_lower, node_upper, depth, leaves, stats);
+}
+
 void bind_instance(py::module_& m) {
     // The top level's build arguments default to SweepConfig's, as KdTree's (kdcast.DEFAULTS).
     const SweepConfig defaults;
@@ -332,6 +386,11 @@ void bind_instance(py::module_& m) {
                    std::to_string(tree->mesh_count()) + " meshes, " + std::to_string(tree->stats().instanced_triangles) +
                    " triangles shown>";
         });
+    m.def("_box_tree", &box_tree, py::arg("lower"), py::arg("upper"), py::arg("bins"),
+          py::arg("traversal_cost") = defaults.traversal_cost, py::arg("intersection_cost") = defaults.intersection_cost,
+          py::arg("empty_bonus") = defaults.empty_bonus, py::arg("max_depth") = py::none(),
+          "Tests only: the top-level builder over (N, 3) box bounds, bins = 0 for the exact sweep. Returns\n"
+          "(node lower, node upper, depth, per node a leaf's box indices or None, stats).");
 }
 
 }  // namespace kdcast::bindings

@@ -1,5 +1,5 @@
 // Building the two-level tree (instance_tree.hpp): transforms checked, world boxes from each mesh's
-// cover boxes, the top level from the same sweep builder as every KdTree.
+// cover boxes, the top level from the same sweep builder as every KdTree (binned: see top_bins).
 #include "kdcast/instance_tree.hpp"
 
 #include <algorithm>
@@ -163,7 +163,7 @@ void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor) {
         world_bounds_.extend(b);
     }
     to_world_ = std::move(to_world);
-    top_ = SweepBuilder(config_).build(boxes, monitor);
+    top_ = SweepBuilder(config_).build_binned(boxes, top_bins, monitor);
 
     stats_ = InstanceTreeStats();
     stats_.instances = n;

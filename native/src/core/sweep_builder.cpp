@@ -26,6 +26,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "box_binning.hpp"
 #include "event_key.hpp"
 #include "event_sort.hpp"
 #include "kdcast/parallel.hpp"
@@ -392,6 +393,7 @@ struct Scratch {
     EventList events[3];
     EventList sort_buffer[3];
     Destinations destinations;
+    BinScratch bins[3];  // the binned search (build_binned), one per axis
     RankSort rank_sort = rank_sort_kernel();  // asked once, not per sort
 };
 
@@ -410,8 +412,11 @@ struct NodeRefs {
 template <class Primitives>
 class BuildJob {
 public:
-    BuildJob(const Primitives& prims, const SweepConfig& config, int max_depth, BuildMonitor* monitor = nullptr)
-        : prims_(prims), config_(config), max_depth_(max_depth), monitor_(monitor),
+    // `bins` > 0: nodes of at least binned_min_refs references try that many binned planes per axis
+    // (box_binning.hpp) instead of sweeping every event.
+    BuildJob(const Primitives& prims, const SweepConfig& config, int max_depth, BuildMonitor* monitor = nullptr,
+             std::uint32_t bins = 0)
+        : prims_(prims), config_(config), max_depth_(max_depth), monitor_(monitor), bins_(bins),
           cost_{config.traversal_cost, config.intersection_cost, config.empty_bonus, config.leaf_block},
           presorted_(config.algorithm == BuildAlgorithm::nlogn),
           spare_threads_(resolve_threads(config.threads) - 1) {}
@@ -486,6 +491,12 @@ public:
                                    SweepTrace* trace = nullptr) {
         const std::vector<Ref>& refs = node.refs;
         SplitCandidate per_axis[3];
+        if (bins_ > 0 && !trace && !presorted_ && refs.size() >= binned_min_refs) {
+            for_each_axis(refs.size(), [&](int axis) {
+                binned_split_axis(refs, axis, voxel, bins_, cost_, scratch.bins[axis], per_axis[axis]);
+            });
+            return choose_split_plane(per_axis);
+        }
         auto run_axis = [&](int axis) {
             const EventKey* events = node.events.axis(axis);
             std::size_t n_events = node.events.count[axis];
@@ -536,6 +547,8 @@ public:
 
 private:
     static constexpr std::size_t parallel_grain = 4096;
+    // Below this many references the exact sweep is as cheap as binning (rank sorts of a few keys).
+    static constexpr std::size_t binned_min_refs = 16;
 
     // Runs fn(axis) for the three axes, on spare threads when the node is big enough.
     template <class Fn>
@@ -562,6 +575,7 @@ private:
     const SweepConfig& config_;
     const int max_depth_;
     BuildMonitor* monitor_;
+    const std::uint32_t bins_;
     const CostModel cost_;
     const bool presorted_;  // the O(N log N) builder: nodes arrive with their events sorted
     SpareThreads spare_threads_;  // beyond the calling thread, for subtrees and axes
@@ -654,7 +668,7 @@ namespace {
 // and `bounds`, and returns the cost model the stats are computed with.
 template <class Primitives>
 CostModel build_nodes(const Primitives& prims, const SweepConfig& config, BuildMonitor* monitor, TreeOutput& out,
-                      BBox3f& bounds) {
+                      BBox3f& bounds, std::uint32_t bins = 0) {
     check_config(config);
     if (prims.size() > ref_index_mask) throw std::length_error("kd-tree: at most 2^30 - 1 triangles or instances are supported");
     int max_depth = config.max_depth < 0 ? SweepBuilder::default_max_depth(prims.size()) : config.max_depth;
@@ -663,7 +677,7 @@ CostModel build_nodes(const Primitives& prims, const SweepConfig& config, BuildM
     NodeRefs root;
     root.refs = root_references(prims);
     bounds = root.refs.empty() ? BBox3f(Vec3f(0, 0, 0), Vec3f(0, 0, 0)) : root_voxel(root.refs);
-    BuildJob<Primitives> job(prims, config, max_depth, monitor);
+    BuildJob<Primitives> job(prims, config, max_depth, monitor, bins);
     Scratch scratch;
     if (config.algorithm == BuildAlgorithm::nlogn) job.sort_root_events(root, scratch);
     job.build_node(root, bounds, 0, 1.0, 1.0, out, scratch);
@@ -691,10 +705,18 @@ KdTree SweepBuilder::build(Mesh mesh, BuildMonitor* monitor) const {
 }
 
 BoxTree SweepBuilder::build(const std::vector<BBox3f>& boxes, BuildMonitor* monitor) const {
+    return build_binned(boxes, 0, monitor);
+}
+
+BoxTree SweepBuilder::build_binned(const std::vector<BBox3f>& boxes, std::uint32_t bins, BuildMonitor* monitor) const {
     const auto start = std::chrono::steady_clock::now();
     TreeOutput out;
     BBox3f bounds;
-    const CostModel cost = build_nodes(BoxPrimitives{boxes}, config_, monitor, out, bounds);
+    // The binned search gathers no events, so the O(N log N) splice has nothing to hand on; both
+    // algorithms build the same tree, so the plain one is used.
+    SweepConfig config = config_;
+    if (bins > 0) config.algorithm = BuildAlgorithm::nlog2n;
+    const CostModel cost = build_nodes(BoxPrimitives{boxes}, config, monitor, out, bounds, bins);
     BoxTree tree(boxes.size(), bounds, std::move(out.nodes), std::move(out.refs));
     compute_stats(tree, boxes.size(), cost);
     tree.stats().build_seconds = seconds_since(start);

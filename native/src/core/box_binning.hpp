@@ -1,0 +1,126 @@
+// Binned SAH split search for the top level of an InstanceTree (boxes only), the fast path of
+// InstanceTree::update(). The sweep (sweep_builder.cpp) gathers and sorts 2N events per axis and
+// node; at the top levels of 10,000 instances those sorts are most of an update. Here each axis
+// gets `bins` equally spaced candidate planes (plus the two planes that cut off the node's empty
+// space exactly, which the empty bonus rewards), and one pass over the references counts, per
+// plane, the references that go left and right with the sweep's own classification:
+//   left  iff lower < p  (or the box lies in p and the planar side is left)
+//   right iff upper > p  (or the box lies in p and the planar side is right)
+// so the counts are exactly those classify_and_clip produces, and no box is ever lost: the split
+// only changes which planes are tried, never which references a child gets.
+#pragma once
+#include <algorithm>
+#include <cstdint>
+#include <vector>
+
+#include "kdcast/bbox.hpp"
+#include "kdcast/sweep_builder.hpp"
+
+namespace kdcast {
+
+// Reusable per-thread buffers of the binned search.
+struct BinScratch {
+    std::vector<float> planes;
+    std::vector<std::uint32_t> below, above, planar;  // per bucket; see binned_split_axis
+};
+
+// The distinct float planes strictly inside (lower, upper): `bins` - 1 equally spaced ones and the
+// references' tight bounds `lo_min`, `hi_max` along the axis; sorted ascending.
+inline void candidate_planes(float lower, float upper, std::uint32_t bins, float lo_min, float hi_max,
+                             std::vector<float>& planes) {
+    planes.clear();
+    const double extent = double(upper) - double(lower);
+    // Rounding a rising sequence to float keeps it sorted (ties at worst): no sort needed.
+    for (std::uint32_t j = 1; j < bins; ++j) {
+        const float p = float(double(lower) + extent * j / bins);
+        if (p > lower && p < upper && (planes.empty() || p > planes.back())) planes.push_back(p);
+    }
+    for (const float p : {lo_min, hi_max}) {
+        if (!(p > lower && p < upper)) continue;
+        const auto at = std::lower_bound(planes.begin(), planes.end(), p);
+        if (at == planes.end() || *at != p) planes.insert(at, p);
+    }
+}
+
+// Index of the first plane > v (planes sorted): the guess from equal spacing, fixed by comparing
+// with the actual float planes, so the count is exact whatever the rounding.
+inline std::uint32_t planes_at_or_below(const std::vector<float>& planes, float v, float lower, double scale) {
+    const std::uint32_t m = std::uint32_t(planes.size());
+    double guess = (double(v) - double(lower)) * scale;
+    std::uint32_t s = guess <= 0.0 ? 0u : guess >= double(m) ? m : std::uint32_t(guess);
+    while (s < m && planes[s] <= v) ++s;
+    while (s > 0 && planes[s - 1] > v) --s;
+    return s;
+}
+
+// The cheapest plane on `axis` for refs (anything with a `.box`: the references clipped to the
+// voxel), in `best` if cheaper than what it holds; evaluated as sweep_axis does (both planar
+// sides, ties to the earlier plane).
+template <class Refs, class Cost>
+void binned_split_axis(const Refs& refs, int axis, const BBox3f& voxel, std::uint32_t bins, const Cost& cost,
+                       BinScratch& s, SplitCandidate& best) {
+    const double sa = 2.0 * ((double(voxel.upper.x) - voxel.lower.x) * (double(voxel.upper.y) - voxel.lower.y) +
+                             (double(voxel.upper.y) - voxel.lower.y) * (double(voxel.upper.z) - voxel.lower.z) +
+                             (double(voxel.upper.z) - voxel.lower.z) * (double(voxel.upper.x) - voxel.lower.x));
+    if (!(sa > 0.0) || refs.empty()) return;
+    const float lower = voxel.lower[axis], upper = voxel.upper[axis];
+    float lo_min = upper, hi_max = lower;
+    for (const auto& r : refs) {
+        lo_min = std::min(lo_min, r.box.lower[axis]);
+        hi_max = std::max(hi_max, r.box.upper[axis]);
+    }
+    candidate_planes(lower, upper, bins, lo_min, hi_max, s.planes);
+    const std::uint32_t m = std::uint32_t(s.planes.size());
+    if (m == 0) return;
+    // below[k]: references whose lower bound has exactly k planes at or below it (lower < planes[j]
+    // for j >= k); above[k]: references whose upper bound has exactly k planes below it
+    // (upper > planes[j] for j < k); planar[j]: references lying in planes[j].
+    s.below.assign(m + 1, 0);
+    s.above.assign(m + 1, 0);
+    s.planar.assign(m, 0);
+    const double scale = double(bins) / (double(upper) - double(lower));
+    for (const auto& r : refs) {
+        const float lo = r.box.lower[axis], hi = r.box.upper[axis];
+        const std::uint32_t k = planes_at_or_below(s.planes, lo, lower, scale);
+        ++s.below[k];
+        if (lo == hi) {
+            if (k > 0 && s.planes[k - 1] == lo) ++s.planar[k - 1];
+            // planes strictly below hi: those at or below it, less one lying at it
+            ++s.above[k > 0 && s.planes[k - 1] == hi ? k - 1 : k];
+        } else {
+            std::uint32_t t = planes_at_or_below(s.planes, hi, lower, scale);
+            if (t > 0 && s.planes[t - 1] == hi) --t;
+            ++s.above[t];
+        }
+    }
+    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+    const double e1 = double(voxel.upper[a1]) - voxel.lower[a1], e2 = double(voxel.upper[a2]) - voxel.lower[a2];
+    const double cross_area = e1 * e2, perimeter = e1 + e2;
+    // n_right for plane j: above[k] for k > j; start from all and peel off as j grows.
+    std::uint32_t n_left = 0, n_right = 0;
+    for (std::uint32_t k = 1; k <= m; ++k) n_right += s.above[k];
+    for (std::uint32_t j = 0; j < m; ++j) {
+        n_left += s.below[j];  // lower bound below planes[j]: k <= j
+        const std::uint32_t n_planar = s.planar[j];
+        // A box lying in planes[j] is in neither count (its k > j, its t <= j): planar only.
+        const float p = s.planes[j];
+        const double wl = double(p) - lower, wr = double(upper) - double(p);
+        const double sa_l = 2.0 * (cross_area + wl * perimeter), sa_r = 2.0 * (cross_area + wr * perimeter);
+        const double c_left = cost.split_cost(sa, sa_l, sa_r, n_left + n_planar, n_right);
+        const double c_right = n_planar == 0 ? c_left : cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
+        const bool planar_left = c_left <= c_right;
+        const double c = planar_left ? c_left : c_right;
+        if (!best.valid() || c < best.cost) {
+            best.axis = axis;
+            best.position = p;
+            best.side = planar_left ? PlanarSide::left : PlanarSide::right;
+            best.cost = c;
+            best.n_left = n_left;
+            best.n_planar = n_planar;
+            best.n_right = n_right;
+        }
+        n_right -= s.above[j + 1];  // upper bound above planes[j] but not above planes[j + 1]
+    }
+}
+
+}  // namespace kdcast
