@@ -196,3 +196,25 @@ def linked_duplicate(obj, name, location, rotation=(0.0, 0.0, 0.0), scale=(1.0, 
     copy = link(bpy.data.objects.new(name, obj.data))
     copy.location, copy.rotation_euler, copy.scale = location, rotation, scale
     return copy
+
+
+def floor_camera_light():
+    """A grey floor, a camera looking down at it from the front and a point light: the stage of
+    the instanced scenes."""
+    floor = grid("Floor", cells=12)
+    assign(floor, principled_material("Grey", (0.6, 0.6, 0.6)))
+    camera(location=(0.5, -9.0, 6.0), target=(0.0, 0.0, 0.3))
+    point_light(location=(2.0, -3.0, 6.0))
+
+
+def pebble_scatter(rows=4, columns=5):
+    """A geometry-nodes Instance on Points of one pebble (rows x columns instances) on a rotated,
+    squashed carrier, on floor_camera_light()'s stage: an instanced scene."""
+    pebble = uv_sphere("Pebble", radius=0.5, segments=12, rings=6, location=(0.0, 0.0, 20.0))
+    assign(pebble, principled_material("Green", (0.1, 0.7, 0.2)))
+    pebble.hide_render = True  # only its instances show
+    pebble.hide_set(True)
+    points = [(x, y, 0.3) for x in np.linspace(-3, 3, columns) for y in np.linspace(-2, 2, rows)]
+    gn_scatter("Scatter", pebble, points, scale=0.6, rotation=(0.1, 0.0, 0.5),
+               object_scale=(1.0, 1.3, 0.8))
+    floor_camera_light()

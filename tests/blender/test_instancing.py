@@ -14,13 +14,6 @@ from conftest import require_feature
 WIDTH, HEIGHT = 96, 72
 
 
-def _floor_and_camera():
-    floor = scenes.grid("Floor", cells=12)
-    scenes.assign(floor, scenes.principled_material("Grey", (0.6, 0.6, 0.6)))
-    scenes.camera(location=(0.5, -9.0, 6.0), target=(0.0, 0.0, 0.3))
-    scenes.point_light(location=(2.0, -3.0, 6.0))
-
-
 def collection_instances():
     """A collection of a two-material box and a sphere, shown four times: rotated, scaled
     non-uniformly, mirrored."""
@@ -39,19 +32,7 @@ def collection_instances():
                                scale=(-1.0, 1.0, 1.0))
     scenes.collection_instance("Props D", collection, location=(1.0, 2.5, 0.5),
                                rotation=(0.4, 0.3, 0.0))
-    _floor_and_camera()
-
-
-def gn_scatter():
-    """A geometry-nodes Instance on Points of a sphere, on a rotated, squashed carrier."""
-    ball = scenes.uv_sphere("Pebble", radius=0.5, segments=12, rings=6, location=(0.0, 0.0, 20.0))
-    scenes.assign(ball, scenes.principled_material("Green", (0.1, 0.7, 0.2)))
-    ball.hide_render = True  # only its instances show
-    ball.hide_set(True)
-    points = [(x, y, 0.3) for x in np.linspace(-3, 3, 5) for y in np.linspace(-2, 2, 4)]
-    scenes.gn_scatter("Scatter", ball, points, scale=0.6, rotation=(0.1, 0.0, 0.5),
-                      object_scale=(1.0, 1.3, 0.8))
-    _floor_and_camera()
+    scenes.floor_camera_light()
 
 
 def linked_duplicates():
@@ -62,7 +43,7 @@ def linked_duplicates():
     scenes.linked_duplicate(box, "Crate.002", (2.0, -0.5, 0.5), scale=(1.0, -1.5, 1.0))
     own = scenes.linked_duplicate(box, "Crate.003", (0.5, 2.5, 0.5))
     own.modifiers.new("Bevel", "BEVEL")  # its own evaluated mesh: not an instance of the others
-    _floor_and_camera()
+    scenes.floor_camera_light()
 
 
 def vertex_instances():
@@ -73,7 +54,7 @@ def vertex_instances():
     child = scenes.cube("Dice", size=0.6)
     scenes.assign(child, scenes.principled_material("Blue", (0.1, 0.2, 0.8)))
     child.parent = parent
-    _floor_and_camera()
+    scenes.floor_camera_light()
 
 
 def face_instances():
@@ -86,7 +67,7 @@ def face_instances():
         bm, cap_ends=True, segments=8, radius1=0.4, radius2=0.0, depth=0.8))
     scenes.assign(cone, scenes.principled_material("Red", (0.8, 0.1, 0.1)))
     cone.parent = parent
-    _floor_and_camera()
+    scenes.floor_camera_light()
 
 
 def particle_instances():
@@ -103,10 +84,10 @@ def particle_instances():
     particles.instance_object = dice
     particles.particle_size = 0.8
     emitter.show_instancer_for_render = True
-    _floor_and_camera()
+    scenes.floor_camera_light()
 
 
-SCENES = {"collection": collection_instances, "geometry nodes": gn_scatter,
+SCENES = {"collection": collection_instances, "geometry nodes": scenes.pebble_scatter,
           "linked duplicates": linked_duplicates, "vertex instancing": vertex_instances,
           "face instancing": face_instances, "particles": particle_instances}
 
@@ -202,7 +183,7 @@ def test_smooth_normals_under_a_non_uniform_scale_follow_blender(addon, kdcast, 
     unnormalised (as Blender's viewport does), the flattened export unit normals per vertex: a
     real, small difference on the squashed pebbles (measured: 92 of 6,912 pixels, at most 6 of
     255 levels), none where the scale is uniform (the test above)."""
-    gn_scatter()
+    scenes.pebble_scatter()
     scenes.update()
     flat = render(settings, "OFF", shading="BRDF", smooth_normals=True)
     instanced = render(settings, "AUTO")
@@ -233,7 +214,7 @@ def test_a_scene_without_repeats_builds_the_plain_tree(addon, kdcast, settings):
 
 
 def test_report_gives_instances_meshes_and_triangles(addon, kdcast, settings, tmp_path):
-    gn_scatter()
+    scenes.pebble_scatter()
     scenes.update()
     render(settings, "AUTO")
     settings.report_json_path = str(tmp_path / "report.json")
@@ -291,7 +272,7 @@ def test_a_zero_scale_instance_is_exported_flat(addon, kdcast, settings):
 
 
 def test_build_tree_reports_the_instances(addon, kdcast, settings):
-    gn_scatter()
+    scenes.pebble_scatter()
     scenes.update()
     assert bpy.ops.kdcast.build_tree() == {"FINISHED"}
     stats = addon.session.state().stats
@@ -393,7 +374,7 @@ def test_live_collisions_follow_a_linked_duplicate_and_update_only_the_top_level
     crate = scenes.cube("Crate", size=1.0, location=(-2.0, 0.0, 0.5))
     scenes.linked_duplicate(crate, "Crate.001", (0.0, 0.0, 0.5))
     probe = scenes.linked_duplicate(crate, "Crate.002", (3.0, 0.0, 0.5))
-    _floor_and_camera()
+    scenes.floor_camera_light()
     bpy.context.view_layer.objects.active = probe
     scenes.update()
     assert bpy.ops.kdcast.detect_collisions() == {"FINISHED"}
@@ -414,7 +395,7 @@ def test_live_collisions_follow_a_linked_duplicate_and_update_only_the_top_level
 
 
 def test_boxes_draw_the_top_level(addon, kdcast, settings):
-    gn_scatter()
+    scenes.pebble_scatter()
     scenes.update()
     settings.box_min_depth, settings.box_max_depth = 0, 30
     assert bpy.ops.kdcast.show_boxes() == {"FINISHED"}
@@ -457,7 +438,7 @@ def free_memory(addon, monkeypatch):
 
 def test_a_build_that_would_not_fit_is_refused_with_the_numbers(addon, kdcast, settings,
                                                                  free_memory):
-    gn_scatter()
+    scenes.pebble_scatter()
     scenes.update()
     before = scenes.snapshot(bpy.data.objects["Pebble"])
     free_memory(200_000)  # 0.2 MB
@@ -476,7 +457,7 @@ def test_a_build_that_would_not_fit_is_refused_with_the_numbers(addon, kdcast, s
 
 def test_with_instancing_off_the_refusal_says_what_auto_would_need(addon, kdcast, settings,
                                                                   free_memory):
-    gn_scatter()
+    scenes.pebble_scatter()
     scenes.update()
     depsgraph = scenes.update()
     counts = addon.export.count_instances(depsgraph)

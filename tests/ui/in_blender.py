@@ -105,8 +105,9 @@ def reset_scene(kind="the_scene", goal=1000):
     """A fresh scene of ``kind`` with default kdcast settings and an empty kdcast session.
 
     kinds: "empty", "cube" (Blender's default cube with its default material, camera and light),
-    "the_scene" (tests/blender/scenes.py: floor, red box, green ball, camera, light) and "goal"
-    (the built-in GOAL scene, blender_scripts/goal_scene.py).
+    "the_scene" (tests/blender/scenes.py: floor, red box, green ball, camera, light), "goal"
+    (the built-in GOAL scene, blender_scripts/goal_scene.py) and "scatter" (scenes.pebble_scatter:
+    a geometry-nodes scatter of one mesh, an instanced scene).
     """
     import scenes  # tests/blender/scenes.py
     module = addon()
@@ -146,7 +147,8 @@ def reset_scene(kind="the_scene", goal=1000):
         built = goal_scene.build_goal_scene(goal, scene)
         info["objects"] = sorted(built["objects"])
     elif kind == "scatter":
-        info["objects"] = _scatter_scene()
+        scenes.pebble_scatter()
+        info["objects"] = sorted(obj.name for obj in scene.objects)
     elif kind != "empty":
         raise ValueError("unknown scene kind {!r}".format(kind))
     for obj in scene.objects:
@@ -156,24 +158,6 @@ def reset_scene(kind="the_scene", goal=1000):
     info["triangles"] = triangle_count()
     _redraw()
     return info
-
-
-def _scatter_scene(rows=4, columns=5):
-    """A geometry-nodes Instance on Points of one pebble (rows x columns instances, the carrier
-    turned and squashed) on a floor, with a camera and a light: an instanced scene."""
-    import scenes
-    pebble = scenes.uv_sphere("Pebble", radius=0.5, segments=12, rings=6, location=(0, 0, 20))
-    scenes.assign(pebble, scenes.principled_material("Green", (0.1, 0.7, 0.2)))
-    pebble.hide_render = True  # only its instances show
-    pebble.hide_set(True)
-    points = [(x, y, 0.3) for x in np.linspace(-3, 3, columns) for y in np.linspace(-2, 2, rows)]
-    scenes.gn_scatter("Scatter", pebble, points, scale=0.6, rotation=(0.1, 0.0, 0.5),
-                      object_scale=(1.0, 1.3, 0.8))
-    floor = scenes.grid("Floor", cells=12)
-    scenes.assign(floor, scenes.principled_material("Grey", (0.6, 0.6, 0.6)))
-    scenes.camera(location=(0.5, -9.0, 6.0), target=(0.0, 0.0, 0.3))
-    scenes.point_light(location=(2.0, -3.0, 6.0))
-    return sorted(obj.name for obj in bpy.context.scene.objects)
 
 
 def triangle_count(names=None):

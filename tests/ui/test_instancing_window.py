@@ -11,7 +11,7 @@ import numpy as np
 from screen import Rect
 from waiting import wait_for
 
-INSTANCES = 20  # in_blender._scatter_scene: 4 x 5 pebbles
+INSTANCES = 20  # tests/blender/scenes.pebble_scatter: 4 x 5 pebbles
 
 
 def rendered(window):
