@@ -122,13 +122,8 @@ class RenderJob:
         """(image at the full width x height, render seconds); a Cost render keeps its counts
         (at the rendered size, before any upscale) in ``self.counts``."""
         frame = self.frame
-        extra = dict(self._cost_arguments(), return_counts=True) if self.is_cost else {}
-        result = self.kdcast.render(
-            self.scene, self.accelerator, self.view.view_inverse, self.view.projection_inverse,
-            frame.render_width, frame.render_height, self.light,
-            smooth_normals=self.smooth_normals, region=frame.region, threads=self.threads,
-            progress=progress, intersector=self.intersector.lower(),
-            shadow_offset=self.shadow_offset.lower(), **SHADING[shading_name(self.shading)], **extra)
+        extra = dict(return_counts=True) if self.is_cost else {}
+        result = self._kdcast_render(frame.region, progress=progress, **extra)
         image, seconds = result[:2]
         self.counts = result[2] if self.is_cost else None
         return self.kdcast.upscale(image, frame.width, frame.height), seconds
@@ -175,13 +170,17 @@ class RenderJob:
 
     def _render_region(self, region):
         """Seconds the render of ``region`` of the frame takes (the image is dropped)."""
+        return self._kdcast_render(region)[1]
+
+    def _kdcast_render(self, region, **extra):
+        """kdcast.render of this job's scene, view and settings over ``region`` of the frame."""
         frame = self.frame
         return self.kdcast.render(
             self.scene, self.accelerator, self.view.view_inverse, self.view.projection_inverse,
             frame.render_width, frame.render_height, self.light,
             smooth_normals=self.smooth_normals, region=region, threads=self.threads,
             intersector=self.intersector.lower(), shadow_offset=self.shadow_offset.lower(),
-            **SHADING[shading_name(self.shading)], **self._cost_arguments())[1]
+            **SHADING[shading_name(self.shading)], **self._cost_arguments(), **extra)
 
 
 # An InstanceTree traces with the watertight test only, and counts no per-ray work.
