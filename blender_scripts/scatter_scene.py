@@ -70,14 +70,21 @@ def source_mesh(kind):
     return mesh_data("Bunny", vertices, triangles)
 
 
-def scatter_tree(instanced, seed):
-    tree = bpy.data.node_groups.new("Scatter", "GeometryNodeTree")
+def geometry_nodes_group(name):
+    """An empty geometry-nodes group with a Geometry input and output (4.0 moved them to
+    tree.interface)."""
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
     if hasattr(tree, "interface"):  # Blender 4.0+
         tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
         tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     else:
         tree.inputs.new("NodeSocketGeometry", "Geometry")
         tree.outputs.new("NodeSocketGeometry", "Geometry")
+    return tree
+
+
+def scatter_tree(instanced, seed):
+    tree = geometry_nodes_group("Scatter")
     nodes, links = tree.nodes, tree.links
     group_in, group_out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
     points = nodes.new("GeometryNodeMeshToPoints")

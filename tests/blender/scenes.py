@@ -5,6 +5,8 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
+from scatter_scene import geometry_nodes_group  # blender_scripts/scatter_scene.py
+
 
 def link(obj, collection=None):
     (collection or bpy.context.scene.collection).objects.link(obj)
@@ -132,19 +134,6 @@ def the_scene():
 # ----------------------------------------------------------------------------------------------
 # Instanced scenes (repeated geometry)
 
-def _geometry_nodes_group(name):
-    """An empty geometry-nodes group with a Geometry input and output (4.0 moved them to
-    tree.interface)."""
-    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    if hasattr(tree, "interface"):
-        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    else:
-        tree.inputs.new("NodeSocketGeometry", "Geometry")
-        tree.outputs.new("NodeSocketGeometry", "Geometry")
-    return tree
-
-
 def gn_scatter(name, instanced, points, scale=0.5, location=(0.0, 0.0, 0.0),
                rotation=(0.0, 0.0, 0.0), object_scale=(1.0, 1.0, 1.0)):
     """An object whose geometry nodes put an instance of ``instanced`` (Object Info) on each of
@@ -153,7 +142,7 @@ def gn_scatter(name, instanced, points, scale=0.5, location=(0.0, 0.0, 0.0),
     carrier = mesh_object(name, points, [], location)
     carrier.rotation_euler = rotation
     carrier.scale = object_scale
-    tree = _geometry_nodes_group(name + " Scatter")
+    tree = geometry_nodes_group(name + " Scatter")
     nodes, links = tree.nodes, tree.links
     group_in, group_out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
     to_points = nodes.new("GeometryNodeMeshToPoints")
