@@ -31,32 +31,50 @@ def check_depths(min_depth, max_depth):
         raise UserError("Min Depth ({}) is larger than Max Depth ({})".format(min_depth, max_depth))
 
 
-def show(scene, tree, min_depth, max_depth, leaves_only, matrix=None):
-    """Replace the drawn boxes by ``tree``'s nodes at depths min_depth..max_depth; count them.
-    ``matrix`` (4 x 4): where an instance's mesh tree stands (its boxes are in object space)."""
+def show(scene, trees, min_depth, max_depth, leaves_only):
+    """Replace the drawn boxes by the nodes at depths min_depth..max_depth of every tree in
+    ``trees``, pairs (tree, matrix); count them. ``matrix`` (4 x 4, or None for world space):
+    where an instance's mesh tree stands (its boxes are in object space). The trees' nodes of one
+    depth share that depth's object and colour."""
     check_depths(min_depth, max_depth)
-    lower, upper, depth = tree.boxes()
-    depth = np.asarray(depth)
-    chosen = select_boxes(depth, min_depth, max_depth, leaves_only, tree.leaf_mask())
-    if len(chosen) > MAX_BOXES:
-        raise UserError("{} boxes are too many to draw (limit {}): narrow the depth range or draw "
-                        "leaves only".format(len(chosen), MAX_BOXES))
+    levels = {}  # depth -> [(lower, upper) of the chosen nodes, world space], over the trees
+    total, deepest = 0, 0
+    for tree, matrix in trees:
+        lower, upper, depth = tree.boxes()
+        depth = np.asarray(depth)
+        chosen = select_boxes(depth, min_depth, max_depth, leaves_only, tree.leaf_mask())
+        total += len(chosen)
+        if total > MAX_BOXES:
+            raise UserError("{} boxes are too many to draw (limit {}): narrow the depth range or "
+                            "draw leaves only".format(total, MAX_BOXES))
+        if len(depth):
+            deepest = max(deepest, int(depth.max()))
+        for level in np.unique(depth[chosen]):
+            nodes = chosen[depth[chosen] == level]
+            levels.setdefault(int(level), []).append((lower[nodes], upper[nodes], matrix))
     owned.remove_collection(BOXES_COLLECTION)
-    if len(chosen) == 0:
+    if total == 0:
         return 0
     coll = owned.collection(scene, BOXES_COLLECTION)
-    deepest = int(depth.max())
-    for level in np.unique(depth[chosen]):
-        nodes = chosen[depth[chosen] == level]
-        vertices, edges = shrunk_wire_boxes(lower[nodes], upper[nodes], depth[nodes])
-        if matrix is not None:
-            m = np.asarray(matrix, np.float64)
-            vertices = (np.asarray(vertices, np.float64) @ m[:3, :3].T + m[:3, 3]).astype(np.float32)
-        obj = owned.mesh_object(coll, boxes_object_name(int(level)), vertices, edges=edges,
-                                color=depth_color(int(level), deepest))
+    for level in sorted(levels):
+        parts = [_wire(lower, upper, level, matrix) for lower, upper, matrix in levels[level]]
+        offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+        vertices = np.concatenate([v for v, _ in parts])
+        edges = np.concatenate([e + offset for (_, e), offset in zip(parts, offsets)])
+        obj = owned.mesh_object(coll, boxes_object_name(level), vertices, edges=edges,
+                                color=depth_color(level, deepest))
         obj.hide_select = True  # clicks go to the scene, not the wireframes
-        obj["kdcast_depth"] = int(level)
-    return len(chosen)
+        obj["kdcast_depth"] = level
+    return total
+
+
+def _wire(lower, upper, level, matrix):
+    """Wireframe (vertices, edges) of boxes of one depth, moved by ``matrix`` when given."""
+    vertices, edges = shrunk_wire_boxes(lower, upper, np.full(len(lower), level))
+    if matrix is not None:
+        m = np.asarray(matrix, np.float64)
+        vertices = (np.asarray(vertices, np.float64) @ m[:3, :3].T + m[:3, 3]).astype(np.float32)
+    return vertices, edges
 
 
 def clear():

@@ -23,11 +23,11 @@ class KDCAST_OT_show_boxes(bpy.types.Operator):
         boxes.check_depths(settings.box_min_depth, settings.box_max_depth)
         state = scene_tree.current(context, smooth_normals=settings.smooth_normals,
                                    nothing="No boxes to show")
-        tree, matrix = state.tree, None
+        trees = [(state.tree, None)]
         if settings.box_level == "OBJECT" and isinstance(state.arrays, InstancedArrays):
-            tree, matrix = self._object_tree(context, state)
-        drawn = boxes.show(context.scene, tree, settings.box_min_depth,
-                           settings.box_max_depth, settings.boxes_leaves_only, matrix)
+            trees = self._object_trees(context, state)
+        drawn = boxes.show(context.scene, trees, settings.box_min_depth,
+                           settings.box_max_depth, settings.boxes_leaves_only)
         if drawn == 0:
             self.report({"WARNING"}, "The tree has no nodes at depths {}-{}: lower Depth From "
                                      "(its deepest level is {})".format(
@@ -40,9 +40,10 @@ class KDCAST_OT_show_boxes(bpy.types.Operator):
         return {"FINISHED"}
 
     @staticmethod
-    def _object_tree(context, state):
-        """(mesh tree, its world matrix) of the active object's first native instance: the
-        object itself, else the first instance it makes (a collection empty, a scatter)."""
+    def _object_trees(context, state):
+        """(mesh tree, its world matrix) of every part of the active object's mesh: the object
+        itself, else the first instance it makes (a collection empty, a scatter). A mesh of
+        several material slots is one native mesh tree per slot, standing in the same place."""
         active = context.view_layer.objects.active
         if active is None:
             raise UserError("Level Active Object draws the active object's mesh tree: make an "
@@ -54,9 +55,9 @@ class KDCAST_OT_show_boxes(bpy.types.Operator):
             raise UserError("The active object '{}' shows no triangles of its own and makes no "
                             "instances: choose another, or Level Instances".format(active.name))
         native = arrays.native
-        first = int(np.flatnonzero(np.isin(native.instance_source, sources[:1]))[0])
-        return (state.tree.meshes[int(native.instance_part[first])],
-                arrays.native_matrices()[first])
+        parts = np.flatnonzero(native.instance_source == sources[0])
+        matrices = arrays.native_matrices()
+        return [(state.tree.meshes[int(native.instance_part[p])], matrices[p]) for p in parts]
 
 
 class KDCAST_OT_clear_boxes(bpy.types.Operator):

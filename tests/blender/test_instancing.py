@@ -425,6 +425,37 @@ def test_boxes_of_the_active_objects_mesh_tree_stand_where_it_does(addon, kdcast
         bpy.ops.kdcast.show_boxes()
 
 
+def test_boxes_of_a_mesh_of_two_materials_show_both_of_its_trees(addon, kdcast, settings):
+    # The box has two material slots: the InstanceTree holds one mesh tree per slot, and the
+    # active collection empty's first instance (the box) is both of them.
+    collection_instances()
+    bpy.context.view_layer.objects.active = bpy.data.objects["Props B"]
+    scenes.update()
+    settings.box_min_depth, settings.box_max_depth = 0, 60
+    settings.box_level = "OBJECT"
+    assert bpy.ops.kdcast.show_boxes() == {"FINISHED"}
+    state = addon.session.state()
+    native = state.arrays.native
+    box = [i for i, o in enumerate(state.arrays.objects)
+           if o.name == "Box" and o.instancer == "Props B"]
+    parts = native.instance_part[native.instance_source == box[0]]
+    assert len(parts) == 2
+    nodes = sum(state.tree.meshes[int(p)].stats["nodes"] for p in parts)
+    drawn = bpy.data.collections["kdcast Boxes"].objects
+    assert sum(len(o.data.edges) for o in drawn) == 12 * nodes
+    # The two roots together bound the whole box (0.8 wide), where it stands in Props B.
+    settings.box_max_depth = 0
+    assert bpy.ops.kdcast.show_boxes() == {"FINISHED"}
+    root = bpy.data.objects["kdcast Boxes d00"]
+    assert len(root.data.vertices) == 2 * 8
+    mathutils = __import__("mathutils")
+    to_box = (bpy.data.objects["Props B"].matrix_world @ bpy.data.objects["Box"].matrix_world
+              ).inverted()
+    local = np.array([tuple(to_box @ mathutils.Vector(v.co)) for v in root.data.vertices])
+    np.testing.assert_allclose(local.min(axis=0), -0.4, atol=1e-4)
+    np.testing.assert_allclose(local.max(axis=0), 0.4, atol=1e-4)
+
+
 # ----------------------------------------------------------------------------------------------
 # The memory guard before every build
 
