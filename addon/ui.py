@@ -215,6 +215,7 @@ class KDCAST_PT_cost_view(_NeedsNative, bpy.types.Panel):
         number = cost_view.number
         low, high = cost["range"]
         box = layout.box()
+        box.active = status.is_current(context)  # greyed out, as the preview's numbers, once stale
         box.label(text="{} per pixel".format(cost_view.COUNTER_TEXTS[cost["counter"]][0]))
         legend = box.row(align=True)
         legend.alignment = "CENTER"

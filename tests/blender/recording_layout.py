@@ -7,7 +7,8 @@ in-Blender side (tests/ui/in_blender.py).
 Each entry of the log is a dict: kind ("label", "prop", "operator", "progress", or the name of any
 other layout call), its text as Blender would show it (a prop's name or an operator's label unless
 ``text=`` overrides it), name (the property or operator), icon, the panel, whether
-``use_property_split`` was on, and for an operator the properties the panel set on it. A prop must
+``use_property_split`` was on, whether it is drawn active (not greyed out: ``layout.active`` of it
+and every layout around it), and for an operator the properties the panel set on it. A prop must
 exist on its data and a kdcast operator must be registered: a panel that names a missing one fails
 here as it would fail in Blender.
 """
@@ -31,21 +32,25 @@ def draw_panel(cls, log, context=None):
 
 
 class RecordingLayout:
-    def __init__(self, log, panel=None, split=False):
-        self._log, self._panel = log, panel
+    def __init__(self, log, panel=None, split=False, parent=None):
+        self._log, self._panel, self._parent = log, panel, parent
         self.use_property_split = split
         self.use_property_decorate = True
         self.alignment = "EXPAND"
         self.enabled = self.active = True
 
     def _child(self, *args, **kwargs):
-        return RecordingLayout(self._log, self._panel, self.use_property_split)
+        return RecordingLayout(self._log, self._panel, self.use_property_split, parent=self)
+
+    def _drawn_active(self):
+        return self.active and (self._parent is None or self._parent._drawn_active())
 
     row = column = box = split = grid_flow = column_flow = _child
 
     def _record(self, kind, text, name=None, **extra):
         entry = dict(kind=kind, text=text, name=name, panel=self._panel,
-                     split=bool(self.use_property_split), **extra)
+                     split=bool(self.use_property_split), active=bool(self._drawn_active()),
+                     **extra)
         self._log.append(entry)
         return entry
 

@@ -76,6 +76,23 @@ def test_the_panel_shows_the_legend_and_the_numbers(addon, render_scene):  # noq
     assert bpy.ops.kdcast.explain_cost(topic="predicted") == {"FINISHED"}
 
 
+def test_the_numbers_grey_out_once_the_scene_changes(addon, render_scene):  # noqa: F811
+    # Like the preview's own numbers: after a change they describe the scene as it was.
+    import scenes
+    bpy.context.scene.kdcast.shading = "COST"
+    assert bpy.ops.kdcast.render_preview() == {"FINISHED"}
+
+    def numbers(log):
+        return [entry for entry in log if entry["kind"] == "operator"]
+    assert all(entry["active"] for entry in numbers(draw_cost_panel(addon)))
+    render_scene["box"].location.x += 0.5
+    scenes.update()
+    assert addon.session.state().out_of_date
+    log = draw_cost_panel(addon)
+    assert numbers(log) and not any(entry["active"] for entry in numbers(log))
+    assert all(entry["active"] for entry in log if entry["name"] == "cost_counter")  # still live
+
+
 def test_the_cost_panel_shows_only_for_the_cost_shading(addon, render_scene):  # noqa: F811
     settings = bpy.context.scene.kdcast
     settings.shading = "SIMPLE"
