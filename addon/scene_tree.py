@@ -112,7 +112,11 @@ def ensure_idle():
 def rebuild(context, arrays):
     """Build the tree over ``arrays`` now, on this thread, and make it the session's."""
     ensure_idle()
-    build = prepare_build(context, arrays)
+    return run_here(context, prepare_build(context, arrays))
+
+
+def run_here(context, build):
+    """Run a prepared build on this thread and make its tree the session's."""
     # The build runs natively with the GIL released; the callback (on this, Blender's main
     # thread) drives the cursor progress indicator so a long build is never silent.
     # (Live collision handlers pass a scene-only context without a window manager.)
@@ -128,11 +132,12 @@ def rebuild(context, arrays):
     return adopt(build, tree, seconds)
 
 
-def current(context, *, smooth_normals=False, require_triangles=True,
-            nothing="Nothing to trace", arrays=None):
-    """Export the scene; return the session with a tree over it, rebuilt only when stale.
-    Without triangles (and ``require_triangles``) the error starts with ``nothing``, what the
-    caller could not do. ``arrays``: the scene already exported."""
+def pending_build(context, *, smooth_normals=False, require_triangles=True,
+                  nothing="Nothing to trace", arrays=None):
+    """Export the scene; the TreeBuild to run first when the session's tree is stale, else None
+    (the tree fits the scene, and the session now holds this export). Without triangles (and
+    ``require_triangles``) the error starts with ``nothing``, what the caller could not do.
+    ``arrays``: the scene already exported."""
     native.require("tree")
     ensure_idle()
     if arrays is None:
@@ -142,12 +147,21 @@ def current(context, *, smooth_normals=False, require_triangles=True,
     state = session.state()
     key = build_params.tree_key(context.scene.kdcast)
     if stale_reason(state, context.scene.name, key, arrays) is not None:
-        return rebuild(context, arrays)
+        return prepare_build(context, arrays)
     state.arrays = arrays  # materials or normals may have changed; the tree stays valid
     state.flat_arrays = None  # (flattened again, with those, when asked; its tree stays valid)
     state.export_seconds = arrays.seconds
     state.mark_current()  # whatever changed meanwhile, the tree still fits the scene
-    return state
+    return None
+
+
+def current(context, *, smooth_normals=False, require_triangles=True,
+            nothing="Nothing to trace", arrays=None):
+    """Export the scene; return the session with a tree over it, rebuilt here (on this thread)
+    only when stale. The arguments are pending_build's."""
+    build = pending_build(context, smooth_normals=smooth_normals,
+                          require_triangles=require_triangles, nothing=nothing, arrays=arrays)
+    return session.state() if build is None else run_here(context, build)
 
 
 def current_without(context, arrays, name):

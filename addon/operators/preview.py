@@ -2,14 +2,16 @@
 
 Headless (EXEC_DEFAULT, ``blender -b``) it renders synchronously. Invoked from the UI it renders
 on a worker thread while a modal handler shows the progress and lets Esc cancel (modal_job.py, as
-Build Tree does). Before a render predicted (RenderJob.predict) to take longer
-than the Ask Over setting, a dialog says how long and renders only on OK.
+Build Tree does). A stale tree is first built the same way (build_first.py). Before a render
+predicted (RenderJob.predict) to take longer than the Ask Over setting, a dialog says how long and
+renders only on OK.
 """
 
 import bpy
 from bpy.props import BoolProperty, StringProperty
 
 from .. import build_params, preview, readable, session
+from .build_first import build_first
 from .common import redraw_areas, reported
 from .modal_job import ModalJob
 
@@ -24,6 +26,7 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
     # render as invoke would have.
     confirmed: BoolProperty(options={"HIDDEN", "SKIP_SAVE"})
     question: StringProperty(options={"HIDDEN", "SKIP_SAVE"})  # the dialog's lines
+    after_build: BoolProperty(options={"HIDDEN", "SKIP_SAVE"})  # invoked again by build_first
 
     def execute(self, context):
         if self.confirmed and not bpy.app.background and context.window is not None:
@@ -36,7 +39,11 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
         if session.state().render_progress is not None:
             self.report({"WARNING"}, "A kdcast preview is already rendering (Esc cancels it)")
             return {"CANCELLED"}
-        return reported(self, self._ask_or_start, context)
+        return reported(self, self._build_ask_or_start, context)
+
+    def _build_ask_or_start(self, context):
+        started = build_first(self, context, smooth_normals=context.scene.kdcast.smooth_normals)
+        return started if started is not None else self._ask_or_start(context)
 
     # -- the prediction, and the dialog before a slow render ---------------------------------
     def _ask_or_start(self, context):

@@ -78,3 +78,52 @@ def test_esc_cancels_a_build(big_scene, sidebar, shot):
     assert stopped < 2.5, "the build took {:.1f} s to stop after Esc".format(stopped)
     assert time.monotonic() - pressed < 30
     assert any("cancel" in message.lower() for message in window.reports(mark))
+
+
+def press_preview_of_a_stale_tree(window, sidebar):
+    """A small preview that renders without asking, of the big scene with its tree forgotten."""
+    window.call("settings", confirm_seconds=0.0)
+    window.call("scene_settings", **{"render.resolution_x": 160, "render.resolution_y": 120,
+                                     "render.resolution_percentage": 100})
+    window.call("forget_tree")
+    window.wait_until_still(timeout=60)
+    sidebar.press("kdcast.render_preview")
+
+
+def test_a_preview_builds_a_stale_tree_in_the_background_first_then_renders(big_scene, sidebar):
+    window = big_scene
+    mark = window.log_mark()
+    press_preview_of_a_stale_tree(window, sidebar)
+    try:
+        time.sleep(0.5)
+        answered = window.responds_within(1.5)
+        state = window.call("session", timeout=300) if answered else None
+        assert answered and state["build_progress"] is not None, \
+            "Blender did not answer while the preview's tree was building"
+        assert any(t.startswith("Building the tree") for t in window.call("panel_texts")), \
+            "the panel does not show the build's progress"
+    finally:
+        wait_until_answering(window)
+        state = wait_for(lambda: (lambda s: s if s["fps_kdtree"] or s["render_progress"] is None
+                                  and s["build_progress"] is None else None)(
+            window.call("session")), timeout=300, what="the preview after the build")
+    assert state["fps_kdtree"], "no preview after the build: {}".format(window.reports(mark))
+    assert state["has_tree"] and state["build_progress"] is None
+    assert window.call("image")["size"] == [160, 120]
+    assert any(message.startswith("kdcast preview:") for message in window.reports(mark))
+
+
+def test_esc_during_a_previews_build_cancels_the_preview_too(big_scene, sidebar):
+    window = big_scene
+    mark = window.log_mark()
+    press_preview_of_a_stale_tree(window, sidebar)
+    time.sleep(1.0)
+    window.pointer_away()
+    window.key("Escape")
+    wait_until_answering(window)
+    wait_for(lambda: window.call("session")["build_progress"] is None, timeout=10,
+             what="Esc to stop the build", finding=True)
+    time.sleep(1.0)  # a render started after the build would show by now
+    state = window.call("session")
+    assert not state["has_tree"] and state["render_progress"] is None and not state["fps_kdtree"]
+    assert any("cancel" in message.lower() for message in window.reports(mark))
