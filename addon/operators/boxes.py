@@ -3,9 +3,10 @@
 import bpy
 import numpy as np
 
-from .. import boxes, readable, scene_tree
+from .. import boxes, readable, scene_tree, session
 from ..errors import UserError
 from ..instanced_arrays import InstancedArrays
+from .build_first import build_first
 from .common import redraw_areas, reported
 
 
@@ -17,6 +18,22 @@ class KDCAST_OT_show_boxes(bpy.types.Operator):
 
     def execute(self, context):
         return reported(self, self._show, context)
+
+    def invoke(self, context, event):
+        # In the UI a stale tree is rebuilt in the background first (build_first.py).
+        if bpy.app.background or context.window is None or session.state().busy():
+            return self.execute(context)
+        return reported(self, self._build_or_show, context)
+
+    def _build_or_show(self, context):
+        settings = context.scene.kdcast
+        boxes.check_depths(settings.box_min_depth, settings.box_max_depth)
+        started = build_first(self, context, self._show, smooth_normals=settings.smooth_normals,
+                              nothing="No boxes to show")
+        return started if started is not None else self._show(context)
+
+    def modal(self, context, event):
+        return self._job.modal(context, event)
 
     def _show(self, context):
         settings = context.scene.kdcast

@@ -25,10 +25,13 @@ class ModalJob:
         self.job = BackgroundJob(work, cancelled_type=cancelled_type, name="kdcast " + activity)
         self._timer = None
 
-    def start(self, context):
+    def start(self, context, *, operator_is_modal=False):
+        """Start the work; {'RUNNING_MODAL'}. ``operator_is_modal``: the operator runs modal
+        already (this job follows another from its ``finish``), so it is not added again."""
         window_manager = context.window_manager
         self._timer = window_manager.event_timer_add(POLL_SECONDS, window=context.window)
-        window_manager.modal_handler_add(self.operator)
+        if not operator_is_modal:
+            window_manager.modal_handler_add(self.operator)
         window_manager.progress_begin(0, 100)
         self._show(context, 0.0)
         self.job.start()

@@ -26,7 +26,6 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
     # render as invoke would have.
     confirmed: BoolProperty(options={"HIDDEN", "SKIP_SAVE"})
     question: StringProperty(options={"HIDDEN", "SKIP_SAVE"})  # the dialog's lines
-    after_build: BoolProperty(options={"HIDDEN", "SKIP_SAVE"})  # invoked again by build_first
 
     def execute(self, context):
         if self.confirmed and not bpy.app.background and context.window is not None:
@@ -42,31 +41,47 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
         return reported(self, self._build_ask_or_start, context)
 
     def _build_ask_or_start(self, context):
-        started = build_first(self, context, smooth_normals=context.scene.kdcast.smooth_normals)
+        started = build_first(self, context, self._ask_or_start_after_build,
+                              smooth_normals=context.scene.kdcast.smooth_normals)
         return started if started is not None else self._ask_or_start(context)
 
     # -- the prediction, and the dialog before a slow render ---------------------------------
     def _ask_or_start(self, context):
-        limit = context.scene.kdcast.confirm_seconds
-        if limit > 0:
-            job = preview.prepare_job(context, allow_viewport=True)
-            threads = build_params.thread_total(job.kdcast, job.threads)
-            prediction = job.predict(threads, limit=limit)
-            if prediction is not None and prediction.seconds > limit:
-                session.state().predicted_seconds = prediction.seconds
-                redraw_areas(context, "VIEW_3D")
-                self.question = "\n".join((
-                    "This preview should take about {}.".format(
-                        readable.duration(prediction.seconds)),
-                    "({} pixels of its centre took {}; Esc cancels a render".format(
-                        readable.count(prediction.probe_pixels),
-                        readable.duration(prediction.probe_seconds)),
-                    "at any time. Ask Over under Tracing sets when to ask.)"))
-                self.confirmed = True
-                self.report({"INFO"}, "kdcast preview: about {} predicted".format(
-                    readable.duration(prediction.seconds)))
-                return context.window_manager.invoke_props_dialog(self, width=360)
+        if self._ask_first(context):
+            self.confirmed = True
+            return context.window_manager.invoke_props_dialog(self, width=360)
         return self._start(context)
+
+    def _ask_or_start_after_build(self, context):
+        """Go on from the modal step of build_first's build: render in this operator, or ask
+        first through a fresh invoke (a dialog belongs to an operator's invoke)."""
+        if self._ask_first(context):
+            bpy.ops.kdcast.render_preview("INVOKE_DEFAULT")
+            return {"FINISHED"}
+        return self._start(context, operator_is_modal=True)
+
+    def _ask_first(self, context):
+        """Whether the render is predicted to take longer than Ask Over: then the dialog's
+        lines are in ``question``."""
+        limit = context.scene.kdcast.confirm_seconds
+        if limit <= 0:
+            return False
+        job = preview.prepare_job(context, allow_viewport=True)
+        threads = build_params.thread_total(job.kdcast, job.threads)
+        prediction = job.predict(threads, limit=limit)
+        if prediction is None or prediction.seconds <= limit:
+            return False
+        session.state().predicted_seconds = prediction.seconds
+        redraw_areas(context, "VIEW_3D")
+        self.question = "\n".join((
+            "This preview should take about {}.".format(readable.duration(prediction.seconds)),
+            "({} pixels of its centre took {}; Esc cancels a render".format(
+                readable.count(prediction.probe_pixels),
+                readable.duration(prediction.probe_seconds)),
+            "at any time. Ask Over under Tracing sets when to ask.)"))
+        self.report({"INFO"}, "kdcast preview: about {} predicted".format(
+            readable.duration(prediction.seconds)))
+        return True
 
     def draw(self, context):
         layout = self.layout
@@ -82,13 +97,13 @@ class KDCAST_OT_render_preview(bpy.types.Operator):
         return {"FINISHED"}
 
     # -- modal (UI): worker thread + progress + Esc (modal_job.py) -------------------------
-    def _start(self, context):
+    def _start(self, context, operator_is_modal=False):
         job = preview.prepare_job(context, allow_viewport=True)
         session.state().predicted_seconds = None
         self._job = ModalJob(self, "rendering the preview", "render_progress", job.render,
                              job.kdcast.Cancelled,
                              finish=lambda context, result: self._finish(context, job, result))
-        return self._job.start(context)
+        return self._job.start(context, operator_is_modal=operator_is_modal)
 
     def modal(self, context, event):
         return self._job.modal(context, event)

@@ -8,6 +8,7 @@ from bpy.props import StringProperty
 
 from .. import native, report, scene_tree, session
 from ..errors import UserError
+from .build_first import build_first
 from .common import reported
 
 
@@ -25,6 +26,21 @@ class KDCAST_OT_write_report(bpy.types.Operator):
 
     def execute(self, context):
         return reported(self, self._write, context)
+
+    def invoke(self, context, event):
+        # In the UI a stale tree is rebuilt in the background first (build_first.py); a scene
+        # without a tree to build is written as it is, by execute, which says why.
+        if bpy.app.background or context.window is None or session.state().busy():
+            return self.execute(context)
+        try:
+            started = build_first(self, context, self._write,
+                                  smooth_normals=context.scene.kdcast.smooth_normals)
+        except (UserError, native.NativeUnavailable):
+            started = None
+        return started if started is not None else self.execute(context)
+
+    def modal(self, context, event):
+        return self._job.modal(context, event)
 
     def _write(self, context):
         settings = context.scene.kdcast

@@ -80,44 +80,66 @@ def test_esc_cancels_a_build(big_scene, sidebar, shot):
     assert any("cancel" in message.lower() for message in window.reports(mark))
 
 
-def press_preview_of_a_stale_tree(window, sidebar):
-    """A small preview that renders without asking, of the big scene with its tree forgotten."""
+def press_on_a_stale_tree(window, sidebar, operator="kdcast.render_preview"):
+    """Press ``operator`` on the big scene with its tree forgotten (a small preview, rendered
+    without asking first)."""
     window.call("settings", confirm_seconds=0.0)
     window.call("scene_settings", **{"render.resolution_x": 160, "render.resolution_y": 120,
                                      "render.resolution_percentage": 100})
     window.call("forget_tree")
     window.wait_until_still(timeout=60)
-    sidebar.press("kdcast.render_preview")
+    sidebar.press(operator)
 
 
-def test_a_preview_builds_a_stale_tree_in_the_background_first_then_renders(big_scene, sidebar):
+# What each operator that needs the tree reports when it has done its work.
+DONE = {"kdcast.render_preview": "kdcast preview:", "kdcast.show_boxes": "boxes drawn in",
+        "kdcast.write_report": "kdcast report written"}
+
+
+def wait_until_building(window, what):
+    """Until the build shows its progress (the export before it runs on Blender's own thread)."""
+    wait_for(lambda: window.call("session", timeout=300)["build_progress"] is not None,
+             timeout=300, what="{}'s build to start".format(what), finding=True)
+
+
+@pytest.mark.parametrize("operator", sorted(DONE))
+def test_a_stale_tree_is_built_in_the_background_first_then_the_operator_runs(big_scene, sidebar,
+                                                                            operator):
     window = big_scene
     mark = window.log_mark()
-    press_preview_of_a_stale_tree(window, sidebar)
+    press_on_a_stale_tree(window, sidebar, operator)
     try:
-        time.sleep(0.5)
+        wait_until_building(window, operator)
         answered = window.responds_within(1.5)
         state = window.call("session", timeout=300) if answered else None
         assert answered and state["build_progress"] is not None, \
-            "Blender did not answer while the preview's tree was building"
+            "Blender did not answer while {}'s tree was building".format(operator)
         assert any(t.startswith("Building the tree") for t in window.call("panel_texts")), \
             "the panel does not show the build's progress"
     finally:
         wait_until_answering(window)
-        state = wait_for(lambda: (lambda s: s if s["fps_kdtree"] or s["render_progress"] is None
-                                  and s["build_progress"] is None else None)(
-            window.call("session")), timeout=300, what="the preview after the build")
-    assert state["fps_kdtree"], "no preview after the build: {}".format(window.reports(mark))
+        wait_for(lambda: window.call("session")["build_progress"] is None, timeout=300,
+                 what="the build to end")
+    deadline = time.monotonic() + 120
+    while not any(DONE[operator] in m for m in window.reports(mark)):
+        assert time.monotonic() < deadline, "{} did not run after the build: {}".format(
+            operator, window.reports(mark))
+        time.sleep(0.5)
+    state = window.call("session")
     assert state["has_tree"] and state["build_progress"] is None
-    assert window.call("image")["size"] == [160, 120]
-    assert any(message.startswith("kdcast preview:") for message in window.reports(mark))
+    if operator == "kdcast.render_preview":
+        assert state["fps_kdtree"] and window.call("image")["size"] == [160, 120]
+    if operator == "kdcast.show_boxes":
+        assert window.call("box_objects")
+        # Thousands of boxes slow every software-GL redraw: the next test's window answers late.
+        window.call("run_operator", "clear_boxes")
 
 
 def test_esc_during_a_previews_build_cancels_the_preview_too(big_scene, sidebar):
     window = big_scene
     mark = window.log_mark()
-    press_preview_of_a_stale_tree(window, sidebar)
-    time.sleep(1.0)
+    press_on_a_stale_tree(window, sidebar)
+    wait_until_building(window, "the preview")
     window.pointer_away()
     window.key("Escape")
     wait_until_answering(window)
@@ -126,4 +148,5 @@ def test_esc_during_a_previews_build_cancels_the_preview_too(big_scene, sidebar)
     time.sleep(1.0)  # a render started after the build would show by now
     state = window.call("session")
     assert not state["has_tree"] and state["render_progress"] is None and not state["fps_kdtree"]
-    assert any("cancel" in message.lower() for message in window.reports(mark))
+    assert any("cancel" in message.lower() for message in window.reports(mark)), \
+        window.reports(mark)
