@@ -141,12 +141,24 @@ public:
     const InstanceTreeStats& stats() const { return stats_; }
 
 private:
+    // Boxes covering all of one mesh's triangles (see cover_depth), as float centres and
+    // half-extents in separate arrays (each box widened to contain its original exactly), padded
+    // with copies of the first box to a multiple of four, so mapping them to world space is one
+    // loop of four-lane float operations per row of the transform (world_box_of).
+    struct Cover {
+        std::vector<float> centre[3], half[3];
+        // Per object axis, the largest |centre| + half over the boxes: bounds the size of the
+        // terms of a mapped coordinate, and so its rounding.
+        Vec3d reach{0.0, 0.0, 0.0};
+
+        std::size_t size() const { return centre[0].size(); }
+        std::size_t memory_bytes() const { return 6 * centre[0].capacity() * sizeof(float); }
+    };
     // What every InstanceTree made from one another by moved() shares.
     struct Shared {
         std::vector<MeshTree> meshes;
         std::vector<std::uint32_t> instance_mesh;
-        // Per mesh: boxes covering all of its triangles (see cover_depth).
-        std::vector<std::vector<BBox3d>> cover;
+        std::vector<Cover> cover;  // per mesh
     };
     // What the traversal reads per instance, together in one record.
     struct Record {
@@ -160,6 +172,11 @@ private:
     // mostly the world boxes rather than event sorts.
     static constexpr std::uint32_t top_bins = 32;
 
+    // world_box_of maps cover boxes in float while the terms |L_r| . reach stay below this (far
+    // from float's overflow), in double beyond.
+    static constexpr double float_terms_limit = 1e30;
+    static Cover make_cover(const KdTree& tree);
+    static BBox3f world_box_of(const Cover& cover, const Affine3& to_world);
     void place(std::vector<Affine3> to_world, BuildMonitor* monitor);
 
     template <bool AnyHit, class Counters>

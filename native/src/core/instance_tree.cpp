@@ -3,12 +3,17 @@
 #include "kdcast/instance_tree.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
 #include <unordered_set>
+
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 #include "kdcast/parallel.hpp"
 
@@ -17,6 +22,13 @@ namespace kdcast {
 namespace {
 
 std::string instance_name(std::size_t i) { return "instance_matrix[" + std::to_string(i) + "]"; }
+
+// What check_transform accepts, without the message: the parallel pass's test.
+bool transform_usable(const Affine3& a) {
+    for (double x : a.m)
+        if (!std::isfinite(x)) return false;
+    return a.determinant() != 0.0 && a.independence() >= InstanceTree::min_independence;
+}
 
 // Refuses what cannot be inverted, or not well enough for float32 rays.
 void check_transform(std::size_t i, const Affine3& a) {
@@ -36,8 +48,8 @@ void check_transform(std::size_t i, const Affine3& a) {
 // of its leaves' triangle boxes clipped to their voxels. Every point of a triangle with area lies in
 // a leaf that references it (references are only dropped where the triangle misses the voxel), so
 // their union holds all that a ray can hit.
-std::vector<BBox3d> cover_boxes(const KdTree& tree, int depth) {
-    std::vector<BBox3d> cover;
+std::vector<BBox3f> cover_boxes(const KdTree& tree, int depth) {
+    std::vector<BBox3f> cover;
     const Mesh& mesh = tree.mesh();
     tree.for_each_node([&](std::uint32_t index, const BBox3f& voxel, int node_depth) {
         const KdNode& n = tree.nodes()[index];
@@ -47,9 +59,9 @@ std::vector<BBox3d> cover_boxes(const KdTree& tree, int depth) {
         BBox3f leaf;
         for (std::uint32_t k = 0; k < n.ref_count(); ++k) leaf.extend(mesh.triangle_bounds(tree.refs()[n.first_ref() + k]));
         leaf = leaf.intersection(voxel);
-        if (!leaf.empty()) cover.back().extend(BBox3d(Vec3d(leaf.lower), Vec3d(leaf.upper)));
+        if (!leaf.empty()) cover.back().extend(leaf);
     });
-    cover.erase(std::remove_if(cover.begin(), cover.end(), [](const BBox3d& b) { return b.empty(); }), cover.end());
+    cover.erase(std::remove_if(cover.begin(), cover.end(), [](const BBox3f& b) { return b.empty(); }), cover.end());
     return cover;
 }
 
@@ -62,20 +74,109 @@ float round_up(double x) {
     return double(f) < x ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
 }
 
-// The world box of a mesh under `to_world`, from its cover boxes; conservative in float.
-BBox3f mapped_box(const std::vector<BBox3d>& cover, const Affine3& to_world) {
-    BBox3d b;
-    for (const BBox3d& c : cover) b.extend(to_world.box(c));
-    if (b.empty()) return BBox3f();
-    // The map rounds a few double ulps; cover that before rounding outward to float.
-    const double pad = 1e-14 * std::max(max_component(abs(b.lower)), max_component(abs(b.upper)));
+}  // namespace
+
+InstanceTree::Cover InstanceTree::make_cover(const KdTree& tree) {
+    Cover c;
+    std::vector<BBox3f> boxes = cover_boxes(tree, cover_depth);
+    while (!boxes.empty() && boxes.size() % 4 != 0) boxes.push_back(boxes.front());  // no change to a min or max
+    for (const BBox3f& b : boxes) {
+        for (int a = 0; a < 3; ++a) {
+            // The float centre is rounded; the half-extent, rounded up from the farther face,
+            // keeps centre -+ half around the box.
+            const float centre = float(0.5 * (double(b.lower[a]) + double(b.upper[a])));
+            const float half = round_up(std::max(double(b.upper[a]) - centre, centre - double(b.lower[a])));
+            c.centre[a].push_back(centre);
+            c.half[a].push_back(half);
+            c.reach[a] = std::max(c.reach[a], double(std::abs(centre)) + double(half));
+        }
+    }
+    return c;
+}
+
+// The world box of a mesh under `to_world`, from its cover boxes (Arvo 1990 per box: the centre
+// mapped, the half-extent through |L|), conservative in float. Row r of a mapped box is
+// L_r . centre -+ |L_r| . half + t_r: four boxes at a time in float, keeping the smallest and the
+// largest of the first two terms; t_r is added once, in double.
+BBox3f InstanceTree::world_box_of(const Cover& cover, const Affine3& to_world) {
+    const std::size_t n = cover.size();
+    if (n == 0) return BBox3f();
+    const float* cx = cover.centre[0].data();
+    const float* cy = cover.centre[1].data();
+    const float* cz = cover.centre[2].data();
+    const float* hx = cover.half[0].data();
+    const float* hy = cover.half[1].data();
+    const float* hz = cover.half[2].data();
     BBox3f r;
-    for (int k = 0; k < 3; ++k) {
-        r.lower[k] = round_down(b.lower[k] - pad);
-        r.upper[k] = round_up(b.upper[k] + pad);
+    for (int row = 0; row < 3; ++row) {
+        const double t = to_world(row, 3);
+        const double size = std::abs(to_world(row, 0)) * cover.reach[0] + std::abs(to_world(row, 1)) * cover.reach[1] +
+                            std::abs(to_world(row, 2)) * cover.reach[2];
+        if (!(size <= float_terms_limit)) {
+            // Terms beyond float's range: the same sums in double (a box this far out is refused
+            // by place() unless the mesh's points cancel that size, which double then keeps).
+            double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+            for (std::size_t k = 0; k < n; ++k) {
+                double m = 0.0, e = 0.0;
+                for (int c = 0; c < 3; ++c) {
+                    m += to_world(row, c) * double(cover.centre[c][k]);
+                    e += std::abs(to_world(row, c)) * double(cover.half[c][k]);
+                }
+                lo = std::min(lo, m - e);
+                hi = std::max(hi, m + e);
+            }
+            const double pad = 1e-14 * (size + std::abs(t));
+            r.lower[row] = round_down(lo + t - pad);
+            r.upper[row] = round_up(hi + t + pad);
+            continue;
+        }
+        const float a0 = float(to_world(row, 0)), a1 = float(to_world(row, 1)), a2 = float(to_world(row, 2));
+        const float b0 = std::abs(a0), b1 = std::abs(a1), b2 = std::abs(a2);
+        float lo_lanes[4], hi_lanes[4];
+#if defined(__SSE2__)
+        const __m128 va0 = _mm_set1_ps(a0), va1 = _mm_set1_ps(a1), va2 = _mm_set1_ps(a2);
+        const __m128 vb0 = _mm_set1_ps(b0), vb1 = _mm_set1_ps(b1), vb2 = _mm_set1_ps(b2);
+        __m128 lo = _mm_set1_ps(std::numeric_limits<float>::infinity()), hi = _mm_sub_ps(_mm_setzero_ps(), lo);
+        for (std::size_t k = 0; k < n; k += 4) {
+            const __m128 m = _mm_add_ps(_mm_add_ps(_mm_mul_ps(va0, _mm_loadu_ps(cx + k)), _mm_mul_ps(va1, _mm_loadu_ps(cy + k))),
+                                        _mm_mul_ps(va2, _mm_loadu_ps(cz + k)));
+            const __m128 e = _mm_add_ps(_mm_add_ps(_mm_mul_ps(vb0, _mm_loadu_ps(hx + k)), _mm_mul_ps(vb1, _mm_loadu_ps(hy + k))),
+                                        _mm_mul_ps(vb2, _mm_loadu_ps(hz + k)));
+            lo = _mm_min_ps(lo, _mm_sub_ps(m, e));
+            hi = _mm_max_ps(hi, _mm_add_ps(m, e));
+        }
+        _mm_storeu_ps(lo_lanes, lo);
+        _mm_storeu_ps(hi_lanes, hi);
+#else
+        for (int j = 0; j < 4; ++j) {
+            lo_lanes[j] = std::numeric_limits<float>::infinity();
+            hi_lanes[j] = -lo_lanes[j];
+        }
+        for (std::size_t k = 0; k < n; k += 4) {
+            for (int j = 0; j < 4; ++j) {
+                const float m = a0 * cx[k + j] + a1 * cy[k + j] + a2 * cz[k + j];
+                const float e = b0 * hx[k + j] + b1 * hy[k + j] + b2 * hz[k + j];
+                lo_lanes[j] = std::min(lo_lanes[j], m - e);
+                hi_lanes[j] = std::max(hi_lanes[j], m + e);
+            }
+        }
+#endif
+        const float lo_f = std::min(std::min(lo_lanes[0], lo_lanes[1]), std::min(lo_lanes[2], lo_lanes[3]));
+        const float hi_f = std::max(std::max(hi_lanes[0], hi_lanes[1]), std::max(hi_lanes[2], hi_lanes[3]));
+        // The rounding of L_r to float and of the float sums above is within 8 float ulps of
+        // |L_r| . reach (what each term is at most), so 1e-6 of it (17 ulps) covers it; 1e-14 of
+        // |t_r| covers the double sum, and the last term float's underflow (absolute: 2^-149 per
+        // product). They bound the terms, not the result, so cancellation (a far translation
+        // bringing the mesh back near the origin) cannot hide rounding from them.
+        const double pad = 1e-6 * size + 1e-14 * std::abs(t) +
+                           1e-37 * (1.0 + cover.reach[0] + cover.reach[1] + cover.reach[2]);
+        r.lower[row] = round_down(double(lo_f) + t - pad);
+        r.upper[row] = round_up(double(hi_f) + t + pad);
     }
     return r;
 }
+
+namespace {
 
 double seconds_since(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -119,7 +220,7 @@ InstanceTree::InstanceTree(std::vector<MeshTree> meshes, std::vector<std::uint32
                                         ", outside [0, " + std::to_string(meshes.size()) + ") (one KdTree per mesh)");
     auto shared = std::make_shared<Shared>();
     shared->cover.reserve(meshes.size());
-    for (const MeshTree& m : meshes) shared->cover.push_back(cover_boxes(*m, cover_depth));
+    for (const MeshTree& m : meshes) shared->cover.push_back(make_cover(*m));
     shared->meshes = std::move(meshes);
     shared->instance_mesh = std::move(instance_mesh);
     shared_ = std::move(shared);
@@ -142,17 +243,24 @@ void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor) {
     const auto start = std::chrono::steady_clock::now();
     const Shared& s = *shared_;
     const std::size_t n = s.instance_mesh.size();
-    for (std::size_t i = 0; i < n; ++i) check_transform(i, to_world[i]);
-
     records_.resize(n);
     std::vector<BBox3f> boxes(n);
+    // Checked in parallel with the mapping; only when some transform fails does the check run
+    // again in order, so the message names the first bad instance, as a serial loop would.
+    std::atomic<bool> bad{false};
     parallel_for(n, 1024, config_.threads, [&](std::size_t b, std::size_t e) {
         for (std::size_t i = b; i < e; ++i) {
+            if (!transform_usable(to_world[i])) {
+                bad.store(true, std::memory_order_relaxed);
+                continue;
+            }
             const std::uint32_t k = s.instance_mesh[i];
-            boxes[i] = mapped_box(s.cover[k], to_world[i]);
+            boxes[i] = world_box_of(s.cover[k], to_world[i]);
             records_[i] = Record{to_world[i].inverse(), boxes[i], s.meshes[k].get()};
         }
     });
+    if (bad.load())
+        for (std::size_t i = 0; i < n; ++i) check_transform(i, to_world[i]);
     world_bounds_ = BBox3f();
     for (std::size_t i = 0; i < n; ++i) {
         const BBox3f& b = boxes[i];
@@ -174,7 +282,7 @@ void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor) {
                         to_world_.capacity() * sizeof(Affine3) + s.instance_mesh.capacity() * sizeof(std::uint32_t);
     std::unordered_set<const KdTree*> counted;
     for (std::size_t k = 0; k < s.meshes.size(); ++k) {
-        bytes += s.cover[k].capacity() * sizeof(BBox3d);
+        bytes += s.cover[k].memory_bytes();
         if (!counted.insert(s.meshes[k].get()).second) continue;  // the same tree given twice
         stats_.unique_triangles += s.meshes[k]->mesh().size();
         bytes += s.meshes[k]->memory_bytes();
