@@ -160,6 +160,41 @@ def test_random_boxes_against_brute_force(seed, n, flat, bins, costs, max_depth,
     check_tree(lo, hi, tree, max_depth=max_depth, samples=1, seed=seed)
 
 
+def same_tree(a, b):
+    """Node for node: boxes, depths, leaves' box indices and stats."""
+    for x, y in zip(a[:3], b[:3]):
+        np.testing.assert_array_equal(x, y)
+    assert [None if ids is None else list(ids) for ids in a[3]] == [None if ids is None else list(ids) for ids in b[3]]
+    assert a[4] == b[4]
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 15), flat=st.sampled_from([0.0, 0.3, 1.0]),
+       snap=st.sampled_from([None, 1.0, 4.0]), signed_zero=st.booleans(),
+       costs=st.sampled_from([(15.0, 20.0, 0.8), (1.0, 200.0, 1.0), (80.0, 1.0, 0.2), (15.0, 20.0, 1e-3)]),
+       max_depth=st.sampled_from([None, 1, 40]))
+def test_small_nodes_get_the_sweeps_tree(seed, n, flat, snap, signed_zero, costs, max_depth):
+    """Below 16 boxes a binned build's nodes take small_split_axis, which must find the exact sweep's
+    plane (same candidates, counts, costs and tie-breaks): with fewer than 16 boxes in all, the
+    binned tree is the sweep's (bins=0), node for node. Snapped coordinates give shared faces,
+    coincident flat boxes and duplicates; -0.0 and +0.0 faces must be one plane."""
+    rng = np.random.default_rng(seed)
+    lo, hi = random_boxes(rng, n, flat_fraction=flat)
+    if snap is not None:
+        lo, hi = np.floor(lo / snap) * snap, np.ceil(hi / snap) * snap
+        lo = np.where(rng.random((n, 3)) < 0.2, hi, lo)  # some flat on the grid
+    if signed_zero:
+        zero = rng.random((n, 3)) < 0.3
+        lo = np.where(zero, np.float32(-0.0), lo)
+        hi = np.where(zero & (rng.random((n, 3)) < 0.5), np.float32(0.0), np.maximum(hi, 0.0))
+    lo, hi = lo.astype(np.float32), np.maximum(hi, lo).astype(np.float32)
+    t, i, e = costs
+    kw = dict(traversal_cost=t, intersection_cost=i, empty_bonus=e, max_depth=max_depth)
+    binned = box_tree(lo, hi, 32, **kw)
+    same_tree(binned, box_tree(lo, hi, 0, **kw))
+    check_tree(lo, hi, binned, max_depth=max_depth, samples=1, seed=seed)
+
+
 def test_binned_tree_is_close_to_the_sweeps_in_sah_cost():
     """Not a bound the algorithm guarantees, a regression guard on a typical layout: 10,000 scattered
     instances' boxes cost at most a few percent more than the exact sweep's tree."""

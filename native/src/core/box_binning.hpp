@@ -8,6 +8,11 @@
 //   right iff upper > p  (or the box lies in p and the planar side is right)
 // so the counts are exactly those classify_and_clip produces, and no box is ever lost: the split
 // only changes which planes are tried, never which references a child gets.
+//
+// Nodes of fewer than binned_min_refs references (most of a top level's nodes: an instance or two
+// in a corner of space the empty bonus cuts off) take small_split_axis instead: the sweep's exact
+// search, every face a candidate, without its event keys, sort and grouping, whose fixed cost
+// per node is most of the work when a node holds two or three boxes.
 #pragma once
 #include <algorithm>
 #include <cstdint>
@@ -17,6 +22,10 @@
 #include "kdcast/sweep_builder.hpp"
 
 namespace kdcast {
+
+// Nodes of at least this many references take the binned search (below it, the exact search of
+// small_split_axis is as cheap).
+constexpr std::uint32_t binned_min_refs = 16;
 
 // Reusable per-thread buffers of the binned search.
 struct BinScratch {
@@ -120,6 +129,76 @@ void binned_split_axis(const Refs& refs, int axis, const BBox3f& voxel, std::uin
             best.n_right = n_right;
         }
         n_right -= s.above[j + 1];  // upper bound above planes[j] but not above planes[j + 1]
+    }
+}
+
+// Sorts a few floats ascending (a small node's faces).
+inline void sort_few(float* v, std::uint32_t n) {
+    for (std::uint32_t i = 1; i < n; ++i) {
+        const float x = v[i];
+        std::uint32_t j = i;
+        for (; j > 0 && v[j - 1] > x; --j) v[j] = v[j - 1];
+        v[j] = x;
+    }
+}
+
+// The cheapest plane on `axis` for a small node (refs.size() < binned_min_refs), in `best` if cheaper
+// than what it holds: what sweep_axis finds from the node's events, the same candidates (every
+// distinct face strictly inside the voxel, -0 and +0 one plane), counts (left: lower face below
+// the plane; right: upper face above it; planar: a box lying in it), costs in the same arithmetic
+// and the same tie-break (the lower plane), so the tree is the sweep's, node for node. The faces
+// are sorted per side and walked together instead of being packed into sorted events.
+template <class Refs, class Cost>
+void small_split_axis(const Refs& refs, int axis, const BBox3f& voxel, const Cost& cost, SplitCandidate& best) {
+    const std::uint32_t n = std::uint32_t(refs.size());
+    const double sa = 2.0 * ((double(voxel.upper.x) - voxel.lower.x) * (double(voxel.upper.y) - voxel.lower.y) +
+                             (double(voxel.upper.y) - voxel.lower.y) * (double(voxel.upper.z) - voxel.lower.z) +
+                             (double(voxel.upper.z) - voxel.lower.z) * (double(voxel.upper.x) - voxel.lower.x));
+    if (!(sa > 0.0) || n == 0 || n >= binned_min_refs) return;  // find_best_split sends no bigger node
+    float lo[binned_min_refs], hi[binned_min_refs], planar[binned_min_refs];
+    std::uint32_t n_planars = 0;
+    for (std::uint32_t i = 0; i < n; ++i) {
+        lo[i] = refs[i].box.lower[axis] + 0.0f;  // + 0: -0 becomes +0, as the sweep's keys
+        hi[i] = refs[i].box.upper[axis] + 0.0f;
+        if (lo[i] == hi[i]) planar[n_planars++] = lo[i];
+    }
+    sort_few(lo, n);
+    sort_few(hi, n);
+    sort_few(planar, n_planars);
+    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+    const double e1 = double(voxel.upper[a1]) - voxel.lower[a1], e2 = double(voxel.upper[a2]) - voxel.lower[a2];
+    const double cross_area = e1 * e2, perimeter = e1 + e2;
+    const float lower = voxel.lower[axis], upper = voxel.upper[axis];
+    const double lo_d = lower, hi_d = upper;
+    // i: lower faces below p (n_left); j: upper faces below p; q: planar boxes below p.
+    std::uint32_t i = 0, j = 0, q = 0;
+    while (i < n || j < n) {
+        const float p = j >= n || (i < n && lo[i] < hi[j]) ? lo[i] : hi[j];
+        std::uint32_t j_end = j;
+        while (j_end < n && hi[j_end] == p) ++j_end;
+        std::uint32_t q_end = q;
+        while (q_end < n_planars && planar[q_end] == p) ++q_end;
+        if (p > lower && p < upper) {
+            const std::uint32_t n_left = i, n_planar = q_end - q, n_right = n - j_end;
+            const double wl = double(p) - lo_d, wr = hi_d - double(p);
+            const double sa_l = 2.0 * (cross_area + wl * perimeter), sa_r = 2.0 * (cross_area + wr * perimeter);
+            const double c_left = cost.split_cost(sa, sa_l, sa_r, n_left + n_planar, n_right);
+            const double c_right = n_planar == 0 ? c_left : cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
+            const bool planar_left = c_left <= c_right;
+            const double c = planar_left ? c_left : c_right;
+            if (!best.valid() || c < best.cost) {
+                best.axis = axis;
+                best.position = p;
+                best.side = planar_left ? PlanarSide::left : PlanarSide::right;
+                best.cost = c;
+                best.n_left = n_left;
+                best.n_planar = n_planar;
+                best.n_right = n_right;
+            }
+        }
+        while (i < n && lo[i] == p) ++i;
+        j = j_end;
+        q = q_end;
     }
 }
 

@@ -497,6 +497,11 @@ public:
             });
             return choose_split_plane(per_axis);
         }
+        // Below that, the binned build's small nodes get the sweep's own answer without events.
+        if (bins_ > 0 && !trace && !presorted_) {
+            for (int axis = 0; axis < 3; ++axis) small_split_axis(refs, axis, voxel, cost_, per_axis[axis]);
+            return choose_split_plane(per_axis);
+        }
         auto run_axis = [&](int axis) {
             const EventKey* events = node.events.axis(axis);
             std::size_t n_events = node.events.count[axis];
@@ -547,8 +552,6 @@ public:
 
 private:
     static constexpr std::size_t parallel_grain = 4096;
-    // Below this many references the exact sweep is as cheap as binning (rank sorts of a few keys).
-    static constexpr std::size_t binned_min_refs = 16;
 
     // Runs fn(axis) for the three axes, on spare threads when the node is big enough.
     template <class Fn>
