@@ -34,8 +34,9 @@ struct BinScratch {
 };
 
 // The distinct float planes strictly inside (lower, upper): `bins` - 1 equally spaced ones and the
-// references' tight bounds `lo_min`, `hi_max` along the axis; sorted ascending.
-inline void candidate_planes(float lower, float upper, std::uint32_t bins, float lo_min, float hi_max,
+// references' tight bounds `lo_min`, `hi_max` along the axis; sorted ascending. Returns whether
+// lo_min was added (it lies at or below every face, so it shifts every face's plane index by one).
+inline bool candidate_planes(float lower, float upper, std::uint32_t bins, float lo_min, float hi_max,
                              std::vector<float>& planes) {
     planes.clear();
     const double extent = double(upper) - double(lower);
@@ -44,18 +45,26 @@ inline void candidate_planes(float lower, float upper, std::uint32_t bins, float
         const float p = float(double(lower) + extent * j / bins);
         if (p > lower && p < upper && (planes.empty() || p > planes.back())) planes.push_back(p);
     }
+    bool added_lo = false;
     for (const float p : {lo_min, hi_max}) {
         if (!(p > lower && p < upper)) continue;
         const auto at = std::lower_bound(planes.begin(), planes.end(), p);
-        if (at == planes.end() || *at != p) planes.insert(at, p);
+        if (at == planes.end() || *at != p) {
+            planes.insert(at, p);
+            added_lo = added_lo || p == lo_min;
+        }
     }
+    return added_lo;
 }
 
-// Index of the first plane > v (planes sorted): the guess from equal spacing, fixed by comparing
-// with the actual float planes, so the count is exact whatever the rounding.
-inline std::uint32_t planes_at_or_below(const std::vector<float>& planes, float v, float lower, double scale) {
+// Index of the first plane > v (planes sorted): the guess from equal spacing (`offset`: planes
+// known to lie below v besides the equally spaced ones), fixed by comparing with the actual float
+// planes, so the count is exact whatever the rounding; a good guess makes the fix-up branches
+// predictable.
+inline std::uint32_t planes_at_or_below(const std::vector<float>& planes, float v, float lower, double scale,
+                                        double offset) {
     const std::uint32_t m = std::uint32_t(planes.size());
-    double guess = (double(v) - double(lower)) * scale;
+    double guess = (double(v) - double(lower)) * scale + offset;
     std::uint32_t s = guess <= 0.0 ? 0u : guess >= double(m) ? m : std::uint32_t(guess);
     while (s < m && planes[s] <= v) ++s;
     while (s > 0 && planes[s - 1] > v) --s;
@@ -78,7 +87,8 @@ void binned_split_axis(const Refs& refs, int axis, const BBox3f& voxel, std::uin
         lo_min = std::min(lo_min, r.box.lower[axis]);
         hi_max = std::max(hi_max, r.box.upper[axis]);
     }
-    candidate_planes(lower, upper, bins, lo_min, hi_max, s.planes);
+    // lo_min lies at or below every face: when it is a plane of its own, every count is one more.
+    const double offset = candidate_planes(lower, upper, bins, lo_min, hi_max, s.planes) ? 1.0 : 0.0;
     const std::uint32_t m = std::uint32_t(s.planes.size());
     if (m == 0) return;
     // below[k]: references whose lower bound has exactly k planes at or below it (lower < planes[j]
@@ -90,14 +100,14 @@ void binned_split_axis(const Refs& refs, int axis, const BBox3f& voxel, std::uin
     const double scale = double(bins) / (double(upper) - double(lower));
     for (const auto& r : refs) {
         const float lo = r.box.lower[axis], hi = r.box.upper[axis];
-        const std::uint32_t k = planes_at_or_below(s.planes, lo, lower, scale);
+        const std::uint32_t k = planes_at_or_below(s.planes, lo, lower, scale, offset);
         ++s.below[k];
         if (lo == hi) {
             if (k > 0 && s.planes[k - 1] == lo) ++s.planar[k - 1];
             // planes strictly below hi: those at or below it, less one lying at it
             ++s.above[k > 0 && s.planes[k - 1] == hi ? k - 1 : k];
         } else {
-            std::uint32_t t = planes_at_or_below(s.planes, hi, lower, scale);
+            std::uint32_t t = planes_at_or_below(s.planes, hi, lower, scale, offset);
             if (t > 0 && s.planes[t - 1] == hi) --t;
             ++s.above[t];
         }

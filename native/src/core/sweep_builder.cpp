@@ -65,7 +65,10 @@ struct CostModel {
     std::uint32_t leaf_block;  // triangles one leaf test takes together (SweepConfig::leaf_block)
 
     // The tests a leaf of n triangles costs: one per block of leaf_block (n for blocks of 1).
-    double tests(std::size_t n) const { return double((std::uint64_t(n) + leaf_block - 1) / leaf_block); }
+    // (Blocks of 1, the top level's, skip the integer division: it is most of a small node's cost.)
+    double tests(std::size_t n) const {
+        return leaf_block == 1 ? double(n) : double((std::uint64_t(n) + leaf_block - 1) / leaf_block);
+    }
     // C_V(p) for N_L / N_R triangles in children of areas sa_left / sa_right (the parent's is sa).
     double split_cost(double sa, double sa_left, double sa_right, std::uint32_t n_left, std::uint32_t n_right) const {
         const double lambda = (n_left == 0 || n_right == 0) ? empty_bonus : 1.0;
