@@ -142,13 +142,19 @@ void binned_split_axis(const Refs& refs, int axis, const BBox3f& voxel, std::uin
     }
 }
 
-// Sorts a few floats ascending (a small node's faces).
-inline void sort_few(float* v, std::uint32_t n) {
-    for (std::uint32_t i = 1; i < n; ++i) {
-        const float x = v[i];
+// Sorts a few floats ascending (a small node's faces) into `out`. Two, the common case, without a
+// branch; more by insertion.
+inline void sort_few(const float* in, std::uint32_t n, float* out) {
+    if (n == 2) {
+        out[0] = std::min(in[0], in[1]);
+        out[1] = std::max(in[0], in[1]);
+        return;
+    }
+    for (std::uint32_t i = 0; i < n; ++i) {
+        const float x = in[i];
         std::uint32_t j = i;
-        for (; j > 0 && v[j - 1] > x; --j) v[j] = v[j - 1];
-        v[j] = x;
+        for (; j > 0 && out[j - 1] > x; --j) out[j] = out[j - 1];
+        out[j] = x;
     }
 }
 
@@ -157,29 +163,60 @@ inline void sort_few(float* v, std::uint32_t n) {
 // distinct face strictly inside the voxel, -0 and +0 one plane), counts (left: lower face below
 // the plane; right: upper face above it; planar: a box lying in it), costs in the same arithmetic
 // and the same tie-break (the lower plane), so the tree is the sweep's, node for node. The faces
-// are sorted per side and walked together instead of being packed into sorted events.
-template <class Refs, class Cost>
-void small_split_axis(const Refs& refs, int axis, const BBox3f& voxel, const Cost& cost, SplitCandidate& best) {
+// are sorted per side and walked together instead of being packed into sorted events; `axis` is a
+// template argument so they are read without a run-time index (as gather_axis).
+template <int axis, class Refs, class Cost>
+void small_split_axis(const Refs& refs, const BBox3f& voxel, const Cost& cost, SplitCandidate& best) {
     const std::uint32_t n = std::uint32_t(refs.size());
     const double sa = 2.0 * ((double(voxel.upper.x) - voxel.lower.x) * (double(voxel.upper.y) - voxel.lower.y) +
                              (double(voxel.upper.y) - voxel.lower.y) * (double(voxel.upper.z) - voxel.lower.z) +
                              (double(voxel.upper.z) - voxel.lower.z) * (double(voxel.upper.x) - voxel.lower.x));
     if (!(sa > 0.0) || n == 0 || n >= binned_min_refs) return;  // find_best_split sends no bigger node
-    float lo[binned_min_refs], hi[binned_min_refs], planar[binned_min_refs];
-    std::uint32_t n_planars = 0;
-    for (std::uint32_t i = 0; i < n; ++i) {
-        lo[i] = refs[i].box.lower[axis] + 0.0f;  // + 0: -0 becomes +0, as the sweep's keys
-        hi[i] = refs[i].box.upper[axis] + 0.0f;
-        if (lo[i] == hi[i]) planar[n_planars++] = lo[i];
-    }
-    sort_few(lo, n);
-    sort_few(hi, n);
-    sort_few(planar, n_planars);
-    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+    constexpr int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
     const double e1 = double(voxel.upper[a1]) - voxel.lower[a1], e2 = double(voxel.upper[a2]) - voxel.lower[a2];
     const double cross_area = e1 * e2, perimeter = e1 + e2;
     const float lower = voxel.lower[axis], upper = voxel.upper[axis];
     const double lo_d = lower, hi_d = upper;
+    // The sweep's evaluation of one candidate plane p with its counts.
+    auto offer = [&](float p, std::uint32_t n_left, std::uint32_t n_planar, std::uint32_t n_right) {
+        if (!(p > lower && p < upper)) return;
+        const double wl = double(p) - lo_d, wr = hi_d - double(p);
+        const double sa_l = 2.0 * (cross_area + wl * perimeter), sa_r = 2.0 * (cross_area + wr * perimeter);
+        const double c_left = cost.split_cost(sa, sa_l, sa_r, n_left + n_planar, n_right);
+        const double c_right = n_planar == 0 ? c_left : cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
+        const bool planar_left = c_left <= c_right;
+        const double c = planar_left ? c_left : c_right;
+        if (!best.valid() || c < best.cost) {
+            best.axis = axis;
+            best.position = p;
+            best.side = planar_left ? PlanarSide::left : PlanarSide::right;
+            best.cost = c;
+            best.n_left = n_left;
+            best.n_planar = n_planar;
+            best.n_right = n_right;
+        }
+    };
+    if (n == 1) {  // a third of a top level's nodes: one box, its two faces (one if it is flat)
+        const float l = refs[0].box.lower[axis] + 0.0f, h = refs[0].box.upper[axis] + 0.0f;
+        if (l == h) {
+            offer(l, 0, 1, 0);
+        } else {
+            offer(l, 0, 0, 1);
+            offer(h, 1, 0, 0);
+        }
+        return;
+    }
+    float faces[3][binned_min_refs], lo[binned_min_refs], hi[binned_min_refs], planar[binned_min_refs];
+    std::uint32_t n_planars = 0;
+    for (std::uint32_t i = 0; i < n; ++i) {
+        faces[0][i] = refs[i].box.lower[axis] + 0.0f;  // + 0: -0 becomes +0, as the sweep's keys
+        faces[1][i] = refs[i].box.upper[axis] + 0.0f;
+        faces[2][n_planars] = faces[0][i];
+        n_planars += faces[0][i] == faces[1][i];
+    }
+    sort_few(faces[0], n, lo);
+    sort_few(faces[1], n, hi);
+    sort_few(faces[2], n_planars, planar);
     // i: lower faces below p (n_left); j: upper faces below p; q: planar boxes below p.
     std::uint32_t i = 0, j = 0, q = 0;
     while (i < n || j < n) {
@@ -188,24 +225,7 @@ void small_split_axis(const Refs& refs, int axis, const BBox3f& voxel, const Cos
         while (j_end < n && hi[j_end] == p) ++j_end;
         std::uint32_t q_end = q;
         while (q_end < n_planars && planar[q_end] == p) ++q_end;
-        if (p > lower && p < upper) {
-            const std::uint32_t n_left = i, n_planar = q_end - q, n_right = n - j_end;
-            const double wl = double(p) - lo_d, wr = hi_d - double(p);
-            const double sa_l = 2.0 * (cross_area + wl * perimeter), sa_r = 2.0 * (cross_area + wr * perimeter);
-            const double c_left = cost.split_cost(sa, sa_l, sa_r, n_left + n_planar, n_right);
-            const double c_right = n_planar == 0 ? c_left : cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
-            const bool planar_left = c_left <= c_right;
-            const double c = planar_left ? c_left : c_right;
-            if (!best.valid() || c < best.cost) {
-                best.axis = axis;
-                best.position = p;
-                best.side = planar_left ? PlanarSide::left : PlanarSide::right;
-                best.cost = c;
-                best.n_left = n_left;
-                best.n_planar = n_planar;
-                best.n_right = n_right;
-            }
-        }
+        offer(p, i, q_end - q, n - j_end);
         while (i < n && lo[i] == p) ++i;
         j = j_end;
         q = q_end;

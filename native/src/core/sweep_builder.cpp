@@ -502,7 +502,9 @@ public:
         }
         // Below that, the binned build's small nodes get the sweep's own answer without events.
         if (bins_ > 0 && !trace && !presorted_) {
-            for (int axis = 0; axis < 3; ++axis) small_split_axis(refs, axis, voxel, cost_, per_axis[axis]);
+            small_split_axis<0>(refs, voxel, cost_, per_axis[0]);
+            small_split_axis<1>(refs, voxel, cost_, per_axis[1]);
+            small_split_axis<2>(refs, voxel, cost_, per_axis[2]);
             return choose_split_plane(per_axis);
         }
         auto run_axis = [&](int axis) {
