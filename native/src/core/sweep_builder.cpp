@@ -65,7 +65,10 @@ struct CostModel {
     std::uint32_t leaf_block;  // triangles one leaf test takes together (SweepConfig::leaf_block)
 
     // The tests a leaf of n triangles costs: one per block of leaf_block (n for blocks of 1).
-    double tests(std::size_t n) const { return double((std::uint64_t(n) + leaf_block - 1) / leaf_block); }
+    // (Blocks of 1, the top level's, skip the integer division: it is most of a small node's cost.)
+    double tests(std::size_t n) const {
+        return leaf_block == 1 ? double(n) : double((std::uint64_t(n) + leaf_block - 1) / leaf_block);
+    }
     // C_V(p) for N_L / N_R triangles in children of areas sa_left / sa_right (the parent's is sa).
     double split_cost(double sa, double sa_left, double sa_right, std::uint32_t n_left, std::uint32_t n_right) const {
         const double lambda = (n_left == 0 || n_right == 0) ? empty_bonus : 1.0;
@@ -497,6 +500,13 @@ public:
             });
             return choose_split_plane(per_axis);
         }
+        // Below that, the binned build's small nodes get the sweep's own answer without events.
+        if (bins_ > 0 && !trace && !presorted_) {
+            small_split_axis<0>(refs, voxel, cost_, per_axis[0]);
+            small_split_axis<1>(refs, voxel, cost_, per_axis[1]);
+            small_split_axis<2>(refs, voxel, cost_, per_axis[2]);
+            return choose_split_plane(per_axis);
+        }
         auto run_axis = [&](int axis) {
             const EventKey* events = node.events.axis(axis);
             std::size_t n_events = node.events.count[axis];
@@ -547,8 +557,6 @@ public:
 
 private:
     static constexpr std::size_t parallel_grain = 4096;
-    // Below this many references the exact sweep is as cheap as binning (rank sorts of a few keys).
-    static constexpr std::size_t binned_min_refs = 16;
 
     // Runs fn(axis) for the three axes, on spare threads when the node is big enough.
     template <class Fn>
