@@ -1,6 +1,6 @@
 // The coherent order of a ray batch (see ray_order.hpp): one 32-bit key per ray, packed above the
 // ray's index into a 64-bit word, then a stable least-significant-digit radix sort of the words
-// on their upper half, 8 bits a pass, skipping the digits every key shares.
+// on their upper half, 11 bits a pass, skipping the digits every key shares.
 #include "kdcast/ray_order.hpp"
 
 #include <algorithm>
@@ -107,44 +107,58 @@ struct KeyFrame {
 // Small batches: a comparison sort costs less than the radix sort's histograms.
 constexpr std::size_t radix_sort_minimum = 256;
 
-using DigitCounts = std::array<std::array<std::uint32_t, 256>, 4>;
+// The radix sort's digits: three of 11 bits cover a 32-bit key (one pass fewer than bytes), and
+// a digit's 2048 counts (8 KB) stay in the first-level cache.
+constexpr int digit_bits = 11;
+constexpr int digits = (32 + digit_bits - 1) / digit_bits;
+constexpr std::uint32_t digit_values = 1u << digit_bits;
+using DigitCounts = std::array<std::array<std::uint32_t, digit_values>, digits>;
 
-// words[i] = key(ray i) << 32 | i, and the four 8-bit digit histograms of the keys.
+inline std::uint32_t digit(std::uint32_t key, int d) { return (key >> (digit_bits * d)) & (digit_values - 1); }
+
+// words[i] = key(ray i) << 32 | i, and the digit histograms of the keys.
 template <class Key>
 void make_words(const Ray* rays, std::size_t count, const Key& key, std::uint64_t* words, DigitCounts& counts) {
     for (std::size_t i = 0; i < count; ++i) {
         const std::uint32_t k = key(rays[i]);
         words[i] = std::uint64_t(k) << 32 | i;
-        ++counts[0][k & 0xff];
-        ++counts[1][(k >> 8) & 0xff];
-        ++counts[2][(k >> 16) & 0xff];
-        ++counts[3][k >> 24];
+        for (int d = 0; d < digits; ++d) ++counts[d][digit(k, d)];
     }
 }
 
-// Sorts the words by their upper 32 bits, stably, one pass per digit that not every key shares;
-// `swap` is scratch of the same size. Returns whichever of the two holds the result.
-std::uint64_t* sort_by_upper_half(std::uint64_t* words, std::uint64_t* swap, std::size_t n, const DigitCounts& counts) {
+// Writes the ray indices of `words` in the order of their upper 32 bits, stably, to order: a
+// least-significant-digit radix sort, one pass per digit that not every key shares, the last pass
+// writing the indices straight out. `swap` is scratch of n words.
+void sort_by_upper_half(std::uint64_t* words, std::uint64_t* swap, std::size_t n, const DigitCounts& counts,
+                        std::uint32_t* order) {
     if (n < radix_sort_minimum) {
         std::stable_sort(words, words + n, [](std::uint64_t a, std::uint64_t b) { return (a >> 32) < (b >> 32); });
-        return words;
+        for (std::size_t i = 0; i < n; ++i) order[i] = std::uint32_t(words[i]);
+        return;
     }
+    int passes[digits], pass_count = 0;
+    for (int d = 0; d < digits; ++d)
+        if (*std::max_element(counts[d].begin(), counts[d].end()) != n) passes[pass_count++] = d;  // else all share it
     std::uint64_t* from = words;
     std::uint64_t* to = swap;
-    for (int d = 0; d < 4; ++d) {
-        const std::array<std::uint32_t, 256>& c = counts[d];
-        if (*std::max_element(c.begin(), c.end()) == n) continue;  // every key has this digit
-        std::array<std::uint32_t, 256> start;
+    std::array<std::uint32_t, digit_values> start;
+    for (int p = 0; p < pass_count; ++p) {
+        const int d = passes[p];
         std::uint32_t sum = 0;
-        for (int b = 0; b < 256; ++b) {
+        for (std::uint32_t b = 0; b < digit_values; ++b) {
             start[b] = sum;
-            sum += c[b];
+            sum += counts[d][b];
         }
-        const int shift = 32 + 8 * d;
-        for (std::size_t i = 0; i < n; ++i) to[start[(from[i] >> shift) & 0xff]++] = from[i];
+        const int shift = 32 + digit_bits * d;
+        if (p + 1 == pass_count) {
+            for (std::size_t i = 0; i < n; ++i)
+                order[start[(from[i] >> shift) & (digit_values - 1)]++] = std::uint32_t(from[i]);
+            return;
+        }
+        for (std::size_t i = 0; i < n; ++i) to[start[(from[i] >> shift) & (digit_values - 1)]++] = from[i];
         std::swap(from, to);
     }
-    return from;
+    for (std::size_t i = 0; i < n; ++i) order[i] = std::uint32_t(from[i]);  // every key equal
 }
 
 }  // namespace
@@ -173,8 +187,7 @@ void coherent_order(const Ray* rays, std::size_t count, std::vector<std::uint32_
     DigitCounts counts{};
     if (frame.by_direction) make_words(rays, count, &KeyFrame::direction_key, words.get(), counts);
     else make_words(rays, count, [&](const Ray& r) { return frame.origin_key(r); }, words.get(), counts);
-    const std::uint64_t* sorted = sort_by_upper_half(words.get(), words.get() + count, count, counts);
-    for (std::size_t i = 0; i < count; ++i) order[i] = std::uint32_t(sorted[i]);
+    sort_by_upper_half(words.get(), words.get() + count, count, counts, order.data());
 }
 
 }  // namespace kdcast
