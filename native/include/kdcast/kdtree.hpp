@@ -93,12 +93,24 @@ public:
 
     KdTree() = default;
     KdTree(Mesh mesh, BBox3f bounds, std::vector<KdNode> nodes, std::vector<std::uint32_t> refs)
-        : mesh_(std::move(mesh)), bounds_(bounds), nodes_(std::move(nodes)), refs_(std::move(refs)) {}
+        : mesh_(std::move(mesh)), bounds_(bounds), nodes_(std::move(nodes)), refs_(std::move(refs)),
+          empty_children_(empty_children_of(nodes_)) {}
 
     const Mesh& mesh() const { return mesh_; }
     const BBox3f& bounds() const { return bounds_; }
     const std::vector<KdNode>& nodes() const { return nodes_; }
     const std::vector<std::uint32_t>& refs() const { return refs_; }
+    // Per node: bit 0 set when an interior node's below child is an empty leaf, bit 1 when its
+    // above child is. A traversal skips such a child without loading it.
+    const std::vector<std::uint8_t>& empty_children() const { return empty_children_; }
+    static std::vector<std::uint8_t> empty_children_of(const std::vector<KdNode>& nodes) {
+        std::vector<std::uint8_t> flags(nodes.size(), 0);
+        const auto empty_leaf = [&](std::uint32_t i) { return nodes[i].is_leaf() && nodes[i].ref_count() == 0; };
+        for (std::size_t i = 0; i < nodes.size(); ++i)
+            if (!nodes[i].is_leaf())
+                flags[i] = std::uint8_t((empty_leaf(std::uint32_t(i) + 1) ? 1 : 0) | (empty_leaf(nodes[i].above_child()) ? 2 : 0));
+        return flags;
+    }
     KdTreeStats& stats() { return stats_; }
     const KdTreeStats& stats() const { return stats_; }
 
@@ -163,7 +175,8 @@ public:
     };
 
     std::size_t memory_bytes() const {
-        return mesh_.memory_bytes() + nodes_.capacity() * sizeof(KdNode) + refs_.capacity() * sizeof(std::uint32_t);
+        return mesh_.memory_bytes() + nodes_.capacity() * sizeof(KdNode) + refs_.capacity() * sizeof(std::uint32_t) +
+               empty_children_.capacity();
     }
 
     // Calls visit(node_index, box, depth) for every node, parents before children.
@@ -313,6 +326,7 @@ private:
     BBox3f bounds_;
     std::vector<KdNode> nodes_;
     std::vector<std::uint32_t> refs_;
+    std::vector<std::uint8_t> empty_children_;
     KdTreeStats stats_;
 };
 

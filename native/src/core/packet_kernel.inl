@@ -408,6 +408,7 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
         const F relative = simd::splat<F>(KdTree::relative_slack<float>());
         const KdNode* nodes = tree.nodes().data();
         const std::uint32_t* all_refs = tree.refs().data();
+        const std::uint8_t* empty_children = tree.empty_children().data();
         const Mesh& mesh = tree.mesh();
         const TriangleVertices* corners = mesh.size() ? &mesh.corners(0) : nullptr;
         struct Todo { std::uint32_t node; M lanes[G]; F t0[G], t1[G]; };
@@ -456,9 +457,32 @@ KDCAST_SIMD_INLINE int traverse_packet(const KdTree& tree, const Ray* rays, cons
                     need_first[g] = active[g] & ~(t_plane[g] < t0[g] - slack[g]);
                     need_second[g] = active[g] & ~(t_plane[g] > t1[g] + slack[g]);
                 }
+                // An empty leaf child is never entered (uncounted walks; a counted one keeps the
+                // visit the counts describe): it holds nothing to test.
+                const unsigned empty = Counting ? 0u : empty_children[node_index];
+                const bool first_empty = empty & (positive[axis] ? 1u : 2u);
+                const bool second_empty = empty & (positive[axis] ? 2u : 1u);
                 if (!simd::any(need_second)) {
+                    if (first_empty) { if (pop_next()) continue; break; }
                     node_index = first;
                 } else if (!simd::any(need_first)) {
+                    if (second_empty) { if (pop_next()) continue; break; }
+                    node_index = second;
+                } else if (second_empty) {
+                    if (first_empty) { if (pop_next()) continue; break; }
+                    for (int g = 0; g < G; ++g) {
+                        active[g] = need_first[g];
+                        t1[g] = simd::min(t1[g], t_plane[g] + slack[g]);
+                    }
+                    node_index = first;
+                } else if (first_empty) {
+                    // What popping `second` after the empty `first` would set up.
+                    for (int g = 0; g < G; ++g) {
+                        t0[g] = simd::max(t0[g], t_plane[g] - slack[g]);
+                        active[g] = AnyHit ? need_second[g] & ~found[g]
+                                           : need_second[g] & ~(found[g] & (closest[g] < t0[g]));
+                    }
+                    if (!simd::any(active)) { if (pop_next()) continue; break; }
                     node_index = second;
                 } else {
                     Todo& later = todo[todo_size++];
