@@ -10,7 +10,7 @@ The estimate is a sum of parts, each from counts and a size per element:
   of 28 bytes, then 6 sort keys of 8 bytes and their sort buffer per triangle, over 3 axes);
 * bytes per reference for the rest: the pending children's references, the output's nodes and
   leaf lists while they grow, and the other threads' work. Measured: see below;
-* for an InstanceTree, each mesh tree as it is kept (mesh + 17.5 bytes per reference, the largest
+* for an InstanceTree, each mesh tree as it is kept (mesh + 19.5 bytes per reference, the largest
   measured), the largest mesh build's working set on top, and 300 bytes per instance.
 
 References are only known once a tree is built. Pass ``references=`` when an earlier build of the
@@ -36,8 +36,9 @@ ROOT_WORKING_BYTES_PER_TRIANGLE = 124
 # over two runs: nlog2n 35.4 / 64.0, nlogn 51.4 / 70.2 (1 / 2 threads; the bunny, and GOAL 10k at
 # nlog2n with 2 threads). Peaks vary by ~20% from run to run (the allocator): hence the margin.
 BYTES_PER_REFERENCE = {("nlog2n", False): 45, ("nlog2n", True): 75, ("nlogn", False): 60, ("nlogn", True): 85}
-# A finished tree's nodes and leaf lists per reference (largest measured: 17.4, the bunny).
-KEPT_BYTES_PER_REFERENCE = 17.5
+# A finished tree's nodes (8 bytes and a byte of empty-child flags each) and leaf lists per
+# reference (largest measured: 19.0, the bunny at leaf_block 1).
+KEPT_BYTES_PER_REFERENCE = 19.5
 BYTES_PER_INSTANCE = 300  # largest measured: 233 at 1 thread, 249 at 2 (100,000 bunnies)
 REFERENCES_PER_TRIANGLE = 5.0
 # Thread stacks, the module's own tables, allocator slack: measured builds of 10k triangles.
