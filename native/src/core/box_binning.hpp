@@ -33,6 +33,51 @@ struct BinScratch {
     std::vector<std::uint32_t> below, above, planar;  // per bucket; see binned_split_axis
 };
 
+// A voxel's surface area, in the arithmetic of sweep_axis.
+inline double voxel_area(const BBox3f& voxel) {
+    return 2.0 * ((double(voxel.upper.x) - voxel.lower.x) * (double(voxel.upper.y) - voxel.lower.y) +
+                  (double(voxel.upper.y) - voxel.lower.y) * (double(voxel.upper.z) - voxel.lower.z) +
+                  (double(voxel.upper.z) - voxel.lower.z) * (double(voxel.upper.x) - voxel.lower.x));
+}
+
+// The SAH price of planes across one voxel on one axis, as sweep_axis computes it: offer() prices
+// plane p with its counts on both planar sides (the planar boxes go to the cheaper one, left on a
+// tie) and keeps it in `best` when strictly cheaper than what `best` holds (ties: the earlier plane).
+template <class Cost>
+struct PlaneCosts {
+    const Cost& cost;
+    int axis;
+    double sa, cross_area, perimeter, lower, upper;
+
+    PlaneCosts(const Cost& cost_model, int split_axis, const BBox3f& voxel, double area)
+        : cost(cost_model), axis(split_axis), sa(area), lower(voxel.lower[split_axis]),
+          upper(voxel.upper[split_axis]) {
+        const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+        const double e1 = double(voxel.upper[a1]) - voxel.lower[a1], e2 = double(voxel.upper[a2]) - voxel.lower[a2];
+        cross_area = e1 * e2;
+        perimeter = e1 + e2;
+    }
+
+    void offer(float p, std::uint32_t n_left, std::uint32_t n_planar, std::uint32_t n_right,
+               SplitCandidate& best) const {
+        const double wl = double(p) - lower, wr = upper - double(p);
+        const double sa_l = 2.0 * (cross_area + wl * perimeter), sa_r = 2.0 * (cross_area + wr * perimeter);
+        const double c_left = cost.split_cost(sa, sa_l, sa_r, n_left + n_planar, n_right);
+        const double c_right = n_planar == 0 ? c_left : cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
+        const bool planar_left = c_left <= c_right;
+        const double c = planar_left ? c_left : c_right;
+        if (!best.valid() || c < best.cost) {
+            best.axis = axis;
+            best.position = p;
+            best.side = planar_left ? PlanarSide::left : PlanarSide::right;
+            best.cost = c;
+            best.n_left = n_left;
+            best.n_planar = n_planar;
+            best.n_right = n_right;
+        }
+    }
+};
+
 // The distinct float planes strictly inside (lower, upper): `bins` - 1 equally spaced ones and the
 // references' tight bounds `lo_min`, `hi_max` along the axis; sorted ascending. Returns whether
 // lo_min was added (it lies at or below every face, so it shifts every face's plane index by one).
@@ -77,9 +122,7 @@ inline std::uint32_t planes_at_or_below(const std::vector<float>& planes, float 
 template <class Refs, class Cost>
 void binned_split_axis(const Refs& refs, int axis, const BBox3f& voxel, std::uint32_t bins, const Cost& cost,
                        BinScratch& s, SplitCandidate& best) {
-    const double sa = 2.0 * ((double(voxel.upper.x) - voxel.lower.x) * (double(voxel.upper.y) - voxel.lower.y) +
-                             (double(voxel.upper.y) - voxel.lower.y) * (double(voxel.upper.z) - voxel.lower.z) +
-                             (double(voxel.upper.z) - voxel.lower.z) * (double(voxel.upper.x) - voxel.lower.x));
+    const double sa = voxel_area(voxel);
     if (!(sa > 0.0) || refs.empty()) return;
     const float lower = voxel.lower[axis], upper = voxel.upper[axis];
     float lo_min = upper, hi_max = lower;
@@ -112,32 +155,14 @@ void binned_split_axis(const Refs& refs, int axis, const BBox3f& voxel, std::uin
             ++s.above[t];
         }
     }
-    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-    const double e1 = double(voxel.upper[a1]) - voxel.lower[a1], e2 = double(voxel.upper[a2]) - voxel.lower[a2];
-    const double cross_area = e1 * e2, perimeter = e1 + e2;
+    const PlaneCosts<Cost> price(cost, axis, voxel, sa);
     // n_right for plane j: above[k] for k > j; start from all and peel off as j grows.
     std::uint32_t n_left = 0, n_right = 0;
     for (std::uint32_t k = 1; k <= m; ++k) n_right += s.above[k];
     for (std::uint32_t j = 0; j < m; ++j) {
         n_left += s.below[j];  // lower bound below planes[j]: k <= j
-        const std::uint32_t n_planar = s.planar[j];
         // A box lying in planes[j] is in neither count (its k > j, its t <= j): planar only.
-        const float p = s.planes[j];
-        const double wl = double(p) - lower, wr = double(upper) - double(p);
-        const double sa_l = 2.0 * (cross_area + wl * perimeter), sa_r = 2.0 * (cross_area + wr * perimeter);
-        const double c_left = cost.split_cost(sa, sa_l, sa_r, n_left + n_planar, n_right);
-        const double c_right = n_planar == 0 ? c_left : cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
-        const bool planar_left = c_left <= c_right;
-        const double c = planar_left ? c_left : c_right;
-        if (!best.valid() || c < best.cost) {
-            best.axis = axis;
-            best.position = p;
-            best.side = planar_left ? PlanarSide::left : PlanarSide::right;
-            best.cost = c;
-            best.n_left = n_left;
-            best.n_planar = n_planar;
-            best.n_right = n_right;
-        }
+        price.offer(s.planes[j], n_left, s.planar[j], n_right, best);
         n_right -= s.above[j + 1];  // upper bound above planes[j] but not above planes[j + 1]
     }
 }
@@ -168,33 +193,13 @@ inline void sort_few(const float* in, std::uint32_t n, float* out) {
 template <int axis, class Refs, class Cost>
 void small_split_axis(const Refs& refs, const BBox3f& voxel, const Cost& cost, SplitCandidate& best) {
     const std::uint32_t n = std::uint32_t(refs.size());
-    const double sa = 2.0 * ((double(voxel.upper.x) - voxel.lower.x) * (double(voxel.upper.y) - voxel.lower.y) +
-                             (double(voxel.upper.y) - voxel.lower.y) * (double(voxel.upper.z) - voxel.lower.z) +
-                             (double(voxel.upper.z) - voxel.lower.z) * (double(voxel.upper.x) - voxel.lower.x));
+    const double sa = voxel_area(voxel);
     if (!(sa > 0.0) || n == 0 || n >= binned_min_refs) return;  // find_best_split sends no bigger node
-    constexpr int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-    const double e1 = double(voxel.upper[a1]) - voxel.lower[a1], e2 = double(voxel.upper[a2]) - voxel.lower[a2];
-    const double cross_area = e1 * e2, perimeter = e1 + e2;
+    const PlaneCosts<Cost> price(cost, axis, voxel, sa);
     const float lower = voxel.lower[axis], upper = voxel.upper[axis];
-    const double lo_d = lower, hi_d = upper;
-    // The sweep's evaluation of one candidate plane p with its counts.
+    // The sweep's candidates: planes strictly inside the voxel.
     auto offer = [&](float p, std::uint32_t n_left, std::uint32_t n_planar, std::uint32_t n_right) {
-        if (!(p > lower && p < upper)) return;
-        const double wl = double(p) - lo_d, wr = hi_d - double(p);
-        const double sa_l = 2.0 * (cross_area + wl * perimeter), sa_r = 2.0 * (cross_area + wr * perimeter);
-        const double c_left = cost.split_cost(sa, sa_l, sa_r, n_left + n_planar, n_right);
-        const double c_right = n_planar == 0 ? c_left : cost.split_cost(sa, sa_l, sa_r, n_left, n_right + n_planar);
-        const bool planar_left = c_left <= c_right;
-        const double c = planar_left ? c_left : c_right;
-        if (!best.valid() || c < best.cost) {
-            best.axis = axis;
-            best.position = p;
-            best.side = planar_left ? PlanarSide::left : PlanarSide::right;
-            best.cost = c;
-            best.n_left = n_left;
-            best.n_planar = n_planar;
-            best.n_right = n_right;
-        }
+        if (p > lower && p < upper) price.offer(p, n_left, n_planar, n_right, best);
     };
     if (n == 1) {  // a third of a top level's nodes: one box, its two faces (one if it is flat)
         const float l = refs[0].box.lower[axis] + 0.0f, h = refs[0].box.upper[axis] + 0.0f;
