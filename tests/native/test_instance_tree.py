@@ -319,28 +319,173 @@ def same_tree(a, b):
         assert (x is None and y is None) or np.array_equal(x, y)
     for x, y in zip(a.world_boxes(), b.world_boxes()):
         np.testing.assert_array_equal(x, y)
-    sa, sb = dict(a.stats), dict(b.stats)
-    sa.pop("build_seconds"), sb.pop("build_seconds")
-    assert sa == sb
+    assert without_top_level(a.stats) == without_top_level(b.stats)
 
 
-@given(case=instanced_scenes(max_rays=80), data=st.data())
-def test_update_equals_a_fresh_build(case, data):
-    tree = build(case)
+def moved_case(case, moved, rays):
+    """`case` with the instances moved: the flattened soup and rays aimed at it again."""
+    corners, first = instancing.world_corners(case["meshes"], case["instance_mesh"], moved)
+    origins, directions, local_origins = instancing.aimed_rays(case["rng"], corners, rays, case["centre"], reach=12.0)
+    return dict(case, matrices=moved, corners=corners, first=first, origins=origins, directions=directions,
+                local_origins=local_origins)
+
+
+@st.composite
+def moves(draw, case):
+    """New transforms for the instances of `case`: a jitter of each (the small move a refit keeps),
+    some instances moved anywhere, or all of them drawn again."""
     rng = case["rng"]
-    moved = instancing.random_scene(rng, case["meshes"], len(case["instance_mesh"]),
-                                    data.draw(st.sampled_from([instancing.TRANSFORM_KINDS, ("translation",)])),
-                                    4.0, case["centre"])[1]
+    m = case["matrices"].copy()
+    kind = draw(st.sampled_from(["jitter", "some", "all"]))
+    if kind == "jitter":
+        m[:, :3, 3] += rng.uniform(-1.0, 1.0, (len(m), 3)) * draw(st.sampled_from([1e-3, 0.05, 0.5]))
+        return m
+    fresh = instancing.random_scene(rng, case["meshes"], len(m), instancing.TRANSFORM_KINDS, 4.0, case["centre"])[1]
+    if kind == "all" or not len(m):
+        return fresh.reshape(m.shape)
+    chosen = rng.random(len(m)) < 0.3
+    m[chosen] = fresh[chosen]
+    return m
+
+
+@given(case=instanced_scenes(max_rays=80), params=BUILD, data=st.data())
+def test_update_matches_the_flattened_reference_and_a_fresh_build(case, params, data):
+    """Whether update() refits or rebuilds, its hits are the moved scene's flattened hits, and those
+    of a fresh InstanceTree (the same instance and triangle; t up to the float rounding both allow)."""
+    tree = build(case, **params)
+    moved = data.draw(moves(case))
     trees_before = tree.meshes
     tree.update(moved)
-    fresh = kdcast.InstanceTree(trees_before, case["instance_mesh"], moved)
-    same_tree(tree, fresh)
+    assert tree.stats["top_level"] in ("refit", "rebuilt")
     np.testing.assert_array_equal(tree.instance_matrix, moved)
     assert all(a is b for a, b in zip(tree.meshes, trees_before)), "update keeps the meshes' trees"
-    a = tree.intersect(case["origins"], case["directions"])
-    b = fresh.intersect(case["origins"], case["directions"])
-    for name in ("t", "triangle", "instance", "u", "v"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    after = moved_case(case, moved, len(case["origins"]))
+    hits = tree.intersect(after["origins"], after["directions"])
+    flat = instancing.flattened_index(after["first"], np.asarray(hits.instance), np.asarray(hits.triangle))
+    problems = local_reference(after).closest_hit_violations(hits.t, flat, hits.u, hits.v)
+    assert not problems, "\n".join(problems[:10])
+    occluded = tree.occluded(after["origins"], after["directions"], np.inf)
+    problems = local_reference(after).occluded_violations(occluded)
+    assert not problems, "\n".join(problems[:10])
+    fresh = kdcast.InstanceTree(trees_before, case["instance_mesh"], moved, **params)
+    b = fresh.intersect(after["origins"], after["directions"])
+    for name in ("triangle", "instance"):
+        np.testing.assert_array_equal(getattr(hits, name), getattr(b, name), err_msg=name)
+    np.testing.assert_allclose(hits.t, b.t, rtol=1e-6, atol=0)
+    for x, y in zip(tree.world_boxes(), fresh.world_boxes()):
+        np.testing.assert_array_equal(x, y)
+    if tree.stats["top_level"] == "rebuilt":
+        same_tree(tree, fresh)
+
+
+def grid_of_spheres(side=8):
+    sphere = kdcast.KdTree(*geometry.icosphere(1))
+    m = np.stack([np.eye(4)] * side**3)
+    m[:, :3, 3] = np.stack(np.meshgrid(*[np.arange(side) * 3.0] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    return [sphere], np.zeros(len(m), np.int32), m
+
+
+def grid_of_turned_rings(side=20):
+    """Rings on a square grid, each turned at random: the benchmark's layout, small."""
+    ring = kdcast.KdTree(*geometry.torus(12, 6, 1.0, 0.35))
+    rng = np.random.default_rng(11)
+    m = np.stack([np.eye(4)] * side**2)
+    for i in range(len(m)):
+        m[i, :3, :3] = geometry.random_rotation(rng) * rng.uniform(0.7, 1.3)
+        m[i, :3, 3] = (3.0 * (i % side), 3.0 * (i // side), 0.0)
+    return [ring], np.zeros(len(m), np.int32), m
+
+
+def without_top_level(stats):
+    s = dict(stats)
+    s.pop("build_seconds"), s.pop("top_level")
+    return s
+
+
+def test_a_small_move_refits_and_keeps_the_planes():
+    meshes, instance_mesh, m = grid_of_turned_rings()
+    tree = kdcast.InstanceTree(meshes, instance_mesh, m)
+    assert tree.stats["top_level"] == "built"
+    built = dict(tree.stats)
+    planes = tree.boxes()
+    rng = np.random.default_rng(3)
+    moved = m.copy()
+    centre = m[:, :3, 3].mean(axis=0)
+    moved[:, :3, 3] = centre + (m[:, :3, 3] - centre) * 0.999  # inside the root cell (growing it: below)
+    tree.update(moved)
+    assert tree.stats["top_level"] == "refit"
+    for x, y in zip(planes, tree.boxes()):
+        np.testing.assert_array_equal(x, y)  # the same nodes and cells
+    assert tree.stats["nodes"] == built["nodes"] and tree.stats["leaves"] == built["leaves"]
+    assert built["sah_cost"] < tree.stats["sah_cost"] <= 1.25 * built["sah_cost"]
+    # The refit's stats describe the tree kept: its own references, every instance in some leaf.
+    leaves = [x for x in tree.leaf_instances() if x is not None]
+    assert sum(len(x) for x in leaves) == tree.stats["references"] > built["references"]
+    assert set(np.concatenate(leaves).tolist()) == set(range(len(m)))
+    assert all(np.all(np.diff(x) > 0) for x in leaves), "each leaf's instances ascend, as the builder's"
+    # A chain of moves is measured against the last full build (its cost per ray through the root
+    # times the root's area, since a refit may grow the root), so it cannot drift.
+    last_build = built["sah_cost"] * box_area(planes[0][0], planes[1][0])
+    kinds = []
+    for step in range(8):
+        moved[:, :3, 3] += rng.uniform(-0.3, 0.3, (len(m), 3))
+        tree.update(moved)
+        kinds.append(tree.stats["top_level"])
+        cost = tree.stats["sah_cost"] * box_area(tree.bounds)
+        if kinds[-1] == "refit":
+            assert cost <= 1.25 * last_build * (1 + 1e-12)
+        else:
+            last_build = cost
+    assert "rebuilt" in kinds, kinds
+
+
+def box_area(lower, upper=None):
+    if upper is None:
+        lower, upper = lower
+    d = np.asarray(upper, np.float64) - np.asarray(lower, np.float64)
+    return 2.0 * (d[0] * d[1] + d[1] * d[2] + d[2] * d[0])
+
+
+def test_a_move_past_the_root_cell_grows_it_and_still_hits_every_instance():
+    meshes, instance_mesh, m = grid_of_turned_rings(10)
+    tree = kdcast.InstanceTree(meshes, instance_mesh, m)
+    root = [np.array(b) for b in tree.bounds]
+    moved = m.copy()
+    moved[:, :3, 3] += (0.01, -0.01, 0.01)  # the outer rings cross the old root's faces
+    tree.update(moved)
+    assert tree.stats["top_level"] == "refit"
+    lo, hi = [np.array(b) for b in tree.bounds]
+    assert np.all(lo <= root[0]) and np.all(hi >= root[1]) and (np.any(lo < root[0]) or np.any(hi > root[1]))
+    wl, wh = tree.world_boxes()
+    assert np.all(wl >= lo) and np.all(wh <= hi)
+    # A ray down onto the centre of every ring's box finds that ring or one above it.
+    centres = (wl + wh) / 2
+    origins = centres.copy()
+    origins[:, 2] = hi[2] + 1.0
+    fresh = kdcast.InstanceTree(meshes, instance_mesh, moved)
+    directions = np.tile([0.0, 0.0, -1.0], (len(m), 1))
+    a, b = tree.intersect(origins, directions), fresh.intersect(origins, directions)
+    for name in ("instance", "triangle"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    np.testing.assert_allclose(a.t, b.t, rtol=1e-6)
+    assert np.mean(np.asarray(a.instance) >= 0) > 0.3
+
+
+@pytest.mark.parametrize("move", ["far_outside_the_root", "into_a_corner"])
+def test_a_big_move_rebuilds_as_a_fresh_build(move):
+    meshes, instance_mesh, m = grid_of_spheres()
+    tree = kdcast.InstanceTree(meshes, instance_mesh, m)
+    moved = m.copy()
+    if move == "far_outside_the_root":
+        moved[0, :3, 3] = (1000.0, 0.0, 0.0)  # the root cell would grow 40-fold
+    else:
+        moved[:, :3, 3] *= 0.2  # every instance crowded into one corner of the old cell
+    tree.update(moved)
+    assert tree.stats["top_level"] == "rebuilt"
+    fresh = kdcast.InstanceTree(meshes, instance_mesh, moved)
+    for x, y in zip(tree.boxes(), fresh.boxes()):
+        np.testing.assert_array_equal(x, y)
+    assert without_top_level(tree.stats) == without_top_level(fresh.stats)
 
 
 def test_update_refuses_another_instance_count_and_keeps_the_tree():

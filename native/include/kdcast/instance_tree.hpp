@@ -85,6 +85,9 @@ struct InstanceTreeStats {
     std::size_t instanced_triangles = 0;  // over the instances: what a flattened scene would hold
     KdTreeStats top;                      // the top level (top.triangles: instances with a box)
     double build_seconds = 0.0;           // world boxes + top-level build (not the meshes' trees)
+    // How the top level was made: "built" (the constructor), "refit" (moved() kept the previous
+    // tree's planes) or "rebuilt" (moved() built it again: see InstanceTree::moved).
+    const char* top_level = "built";
     std::size_t memory_bytes = 0;         // top level, instances, and every mesh tree once
 };
 
@@ -109,9 +112,21 @@ public:
     InstanceTree(std::vector<MeshTree> meshes, std::vector<std::uint32_t> instance_mesh, std::vector<Affine3> to_world,
                  const SweepConfig& config, BuildMonitor* monitor = nullptr);
 
-    // The same meshes and instances with new transforms: only the world boxes and the top level are
-    // built again. The result equals a fresh InstanceTree built with those transforms.
+    // The same meshes and instances with new transforms: the meshes' trees are kept and the world
+    // boxes mapped again. The top level keeps this tree's nodes (planes and structure) and sends
+    // each new world box to every leaf it overlaps (refit; the root cell grows to hold the boxes),
+    // unless the refit's SAH cost (times the root's area) exceeds the last full build's by more than
+    // refit_margin: then it is built again, as a fresh InstanceTree's. Either way the hits are the flattened scene's,
+    // as a fresh InstanceTree's are; only the tree (and so the trace speed) may differ.
     InstanceTree moved(std::vector<Affine3> to_world, BuildMonitor* monitor = nullptr) const;
+
+    // A refit whose SAH cost is more than this factor over the last full build's is rebuilt. The
+    // builder puts planes on box faces (cutting off empty space), so any move sends some boxes
+    // across them: on 10,000 randomly turned rings a jitter of 0.1 % of a ring's size already costs
+    // 11 %, a new random rotation of every ring 16 %. 25 % keeps those refits (half the update's
+    // time) while bounding how much more traversal work (what the SAH cost predicts) an update may
+    // leave; crowding or spreading the instances costs more and rebuilds.
+    static constexpr double refit_margin = 1.25;
 
     // Closest hit in [ray.tmin, ray.tmax] / whether there is any hit there, with the watertight
     // test in every mesh.
@@ -177,7 +192,12 @@ private:
     static constexpr double float_terms_limit = 1e30;
     static Cover make_cover(const KdTree& tree);
     static BBox3f world_box_of(const Cover& cover, const Affine3& to_world);
-    void place(std::vector<Affine3> to_world, BuildMonitor* monitor);
+    // Maps the transforms to world boxes and makes the top level: a refit of `previous`'s when it
+    // is given and the refit is kept (see moved()), else a full build.
+    void place(std::vector<Affine3> to_world, BuildMonitor* monitor, const InstanceTree* previous = nullptr);
+    // The top level of `previous` with `boxes` (bounded by world_bounds_) redistributed through its
+    // nodes into top_, or false (top_ untouched) when it cannot be.
+    bool refit_top(const InstanceTree& previous, const std::vector<BBox3f>& boxes);
 
     template <bool AnyHit, class Counters>
     bool traverse(const Ray& ray, InstanceHit* hit, Counters& counters) const;
@@ -194,6 +214,10 @@ private:
     std::vector<Record> records_;
     BBox3f world_bounds_;
     BoxTree top_;
+    // The SAH cost of the last full build of the top level times its root cell's area (sah_cost is
+    // per ray through the root, and a refit may grow the root), which refits are measured against:
+    // not the previous refit's, so a chain of refits cannot drift by refit_margin each time.
+    double built_sah_cost_ = 0.0;
     InstanceTreeStats stats_;
 };
 

@@ -173,6 +173,11 @@ public:
     // cost. InstanceTree::update() uses it. bins = 0 is build().
     BoxTree build_binned(const std::vector<BBox3f>& boxes, std::uint32_t bins, BuildMonitor* monitor = nullptr) const;
 
+    // Recomputes tree.stats() (nodes, leaves, depths, sah_cost, ...) with this builder's cost model,
+    // as build() does for the trees it builds: for a tree whose references were redistributed
+    // through kept nodes (InstanceTree::moved's refit). build_seconds is left as it was.
+    void refresh_stats(BoxTree& tree) const;
+
     // Runs the steps at a single node (the voxel given) without recursing.
     SweepTrace trace(const Mesh& mesh, const BBox3f& voxel) const;
 

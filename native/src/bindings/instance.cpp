@@ -178,6 +178,7 @@ py::dict stats_dict(const InstanceTree& tree) {
     d["max_depth"] = s.top.max_depth;
     d["sah_cost"] = s.top.sah_cost;
     d["build_seconds"] = s.build_seconds;
+    d["top_level"] = s.top_level;
     d["memory_bytes"] = s.memory_bytes;
     return d;
 }
@@ -338,12 +339,16 @@ void bind_instance(py::module_& m) {
         .def("occluded", &occluded, py::arg("origins"), py::arg("directions"), py::arg("t_max"), py::arg("t_min") = 0.0,
              py::arg("threads") = py::none(), "Whether anything is hit with t in [t_min, t_max] (any hit, early exit).")
         .def("update", &update, py::arg("instance_matrix"), py::kw_only(), py::arg("progress") = py::none(),
-             "New transforms for the same instances: only the world boxes and the top level are rebuilt, the\n"
-             "meshes' trees are kept. The tree is then the one a fresh InstanceTree would build.")
+             "New transforms for the same instances: the meshes' trees are kept, the world boxes are mapped\n"
+             "again and the top level keeps its planes, each new box sent to the leaves it overlaps (refit;\n"
+             "the root cell grows to hold them), unless the refit's SAH cost (times the root's area) is over\n"
+             "1.25 times the last full build's: then the top level is built again. stats['top_level'] says which ('refit' or 'rebuilt';\n"
+             "'built' after the constructor). Hits are the flattened scene's either way.")
         .def_property_readonly("stats", [](const InstanceTreeHandle& h) { return stats_dict(*h.get()); },
              "instances, meshes, unique_triangles (each mesh once), instanced_triangles (summed over the\n"
              "instances: what a flattened tree would hold); the top level's nodes, leaves, empty_leaves,\n"
              "references, min_depth, max_depth and sah_cost; build_seconds (world boxes and top level);\n"
+             "top_level ('built', 'refit' or 'rebuilt': how the top level was made, see update);\n"
              "memory_bytes (the top level, the instances and every mesh tree, each counted once).")
         .def_property_readonly("instance_count", [](const InstanceTreeHandle& h) { return h.get()->instance_count(); })
         .def_property_readonly("meshes", [](const InstanceTreeHandle& h) {

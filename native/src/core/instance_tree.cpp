@@ -9,6 +9,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <unordered_set>
 
 #if defined(__SSE2__)
@@ -235,11 +236,88 @@ InstanceTree InstanceTree::moved(std::vector<Affine3> to_world, BuildMonitor* mo
     InstanceTree t;
     t.shared_ = shared_;
     t.config_ = config_;
-    t.place(std::move(to_world), monitor);
+    t.place(std::move(to_world), monitor, this);
     return t;
 }
 
-void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor) {
+namespace {
+
+double surface_area(const BBox3f& b) {
+    const double dx = double(b.upper.x) - b.lower.x, dy = double(b.upper.y) - b.lower.y,
+                 dz = double(b.upper.z) - b.lower.z;
+    return 2.0 * (dx * dy + dy * dz + dz * dx);
+}
+
+// Calls leaf(node) for every leaf of `nodes` that `box` overlaps, by the builder's rule (box_binning.hpp):
+// below when lower < plane, above when upper > plane, and both when the box lies in the plane (the
+// builder picks one side by cost; either is exact, both needs no cost). No box is lost: a box in a
+// node reaches at least one child.
+template <class Leaf>
+void for_each_leaf_of(const KdNode* nodes, const BBox3f& box, Leaf&& leaf) {
+    std::uint32_t stack[KdTree::max_supported_depth + 2];
+    int size = 0;
+    std::uint32_t index = 0;
+    for (;;) {
+        const KdNode n = nodes[index];
+        if (n.is_leaf()) {
+            leaf(index);
+            if (size == 0) return;
+            index = stack[--size];
+            continue;
+        }
+        const int axis = n.split_axis();
+        const float p = n.split_position(), lo = box.lower[axis], hi = box.upper[axis];
+        const bool in_plane = lo == p && hi == p;
+        const bool below = lo < p || in_plane, above = hi > p || in_plane;
+        if (below && above) stack[size++] = n.above_child();
+        index = below ? index + 1 : n.above_child();
+    }
+}
+
+}  // namespace
+
+bool InstanceTree::refit_top(const InstanceTree& previous, const std::vector<BBox3f>& boxes) {
+    const BoxTree& old = previous.top_;
+    if (old.refs().empty() || old.nodes().empty()) return false;
+    // The root cell must hold every box: the traversal clips rays to it. Growing it is exact (every
+    // plane stays inside it, and boxes are sent down by the planes alone), by the builder's sliver
+    // (root_voxel) on the sides that grow, so a box in the new face still lies inside.
+    BBox3f root = old.bounds();
+    if (!world_bounds_.empty()) {
+        const float pad = 1e-5f * max_component(world_bounds_.upper - world_bounds_.lower);
+        constexpr float inf = std::numeric_limits<float>::infinity();
+        for (int a = 0; a < 3; ++a) {
+            const float lo = world_bounds_.lower[a], hi = world_bounds_.upper[a];
+            if (!(lo > root.lower[a])) root.lower[a] = std::min(lo - pad, std::nextafter(lo, -inf));
+            if (!(hi < root.upper[a])) root.upper[a] = std::max(hi + pad, std::nextafter(hi, inf));
+        }
+    }
+    // Count pass, prefix sum over the leaves in node order, fill pass (boxes in order, so each
+    // leaf's references ascend, as the builder's): one array for all leaves, none per node.
+    const KdNode* nodes = old.nodes().data();
+    const std::size_t node_count = old.nodes().size();
+    std::vector<std::uint32_t> start(node_count + 1, 0);
+    for (std::size_t i = 0; i < boxes.size(); ++i)
+        if (!boxes[i].empty()) for_each_leaf_of(nodes, boxes[i], [&](std::uint32_t leaf) { ++start[leaf + 1]; });
+    for (std::size_t k = 0; k < node_count; ++k) start[k + 1] += start[k];
+    if (start[node_count] > std::numeric_limits<std::uint32_t>::max() / 2) return false;
+    std::vector<std::uint32_t> refs(start[node_count]);
+    std::vector<KdNode> new_nodes(old.nodes());
+    for (std::size_t k = 0; k < node_count; ++k) {
+        if (!nodes[k].is_leaf()) continue;
+        const std::uint32_t count = start[k + 1] - start[k];
+        if (count > KdNode::max_index) return false;
+        new_nodes[k] = KdNode::leaf(start[k], count);
+    }
+    for (std::size_t i = 0; i < boxes.size(); ++i)
+        if (!boxes[i].empty())
+            for_each_leaf_of(nodes, boxes[i], [&](std::uint32_t leaf) { refs[start[leaf]++] = std::uint32_t(i); });
+    top_ = BoxTree(boxes.size(), root, std::move(new_nodes), std::move(refs));
+    SweepBuilder(config_).refresh_stats(top_);
+    return true;
+}
+
+void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor, const InstanceTree* previous) {
     const auto start = std::chrono::steady_clock::now();
     const Shared& s = *shared_;
     const std::size_t n = s.instance_mesh.size();
@@ -271,9 +349,24 @@ void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor) {
         world_bounds_.extend(b);
     }
     to_world_ = std::move(to_world);
-    top_ = SweepBuilder(config_).build_binned(boxes, top_bins, monitor);
+    const char* how = "built";
+    if (previous) {
+        if (monitor && monitor->cancelled()) throw BuildCancelled();
+        how = "rebuilt";
+        if (refit_top(*previous, boxes) &&
+            top_.stats().sah_cost * surface_area(top_.bounds()) <= refit_margin * previous->built_sah_cost_) {
+            how = "refit";
+            built_sah_cost_ = previous->built_sah_cost_;
+            if (monitor) monitor->add(1.0);
+        }
+    }
+    if (how != std::string_view("refit")) {
+        top_ = SweepBuilder(config_).build_binned(boxes, top_bins, monitor);
+        built_sah_cost_ = top_.stats().sah_cost * surface_area(top_.bounds());
+    }
 
     stats_ = InstanceTreeStats();
+    stats_.top_level = how;
     stats_.instances = n;
     stats_.meshes = s.meshes.size();
     stats_.top = top_.stats();

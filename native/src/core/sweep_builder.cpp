@@ -731,6 +731,14 @@ BoxTree SweepBuilder::build_binned(const std::vector<BBox3f>& boxes, std::uint32
     return tree;
 }
 
+void SweepBuilder::refresh_stats(BoxTree& tree) const {
+    check_config(config_);
+    const double seconds = tree.stats().build_seconds;
+    compute_stats(tree, tree.size(),
+                  CostModel{config_.traversal_cost, config_.intersection_cost, config_.empty_bonus, config_.leaf_block});
+    tree.stats().build_seconds = seconds;
+}
+
 SweepTrace SweepBuilder::trace(const Mesh& mesh, const BBox3f& voxel) const {
     check_config(config_);
     SweepTrace trace;
