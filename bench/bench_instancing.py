@@ -241,13 +241,30 @@ def run_one(mesh_name, n, mode, repeat):
                                 threads=PREVIEW_THREADS, **kw)[1] for _ in range(repeat)]
         record["preview"][name] = min(frames)
     if mode == "instanced":
-        moved, _ = layout(vertices, n, seed=1)
-        seconds, _, _ = best_of(lambda: tree.update(moved), repeat)
+        # Two new layouts in turn, so every timed update moves every instance (updating twice to
+        # the same transforms would time a refit that moves nothing).
+        layouts = [layout(vertices, n, seed=s)[0] for s in (1, 2)]
+        calls = [0]
+
+        def update():
+            tree.update(layouts[calls[0] % 2])
+            calls[0] += 1
+        seconds, _, _ = best_of(update, repeat)
         # Against the full build (what the scene costs without update: every mesh tree and the top
         # level), and against the InstanceTree alone (world boxes and top level, which update redoes).
         record["update"] = {"seconds": seconds, "share_of_build": seconds / record["build"]["seconds"],
-                            "share_of_instance_tree_build": seconds / record["build"]["instance_tree_seconds"]}
+                            "share_of_instance_tree_build": seconds / record["build"]["instance_tree_seconds"],
+                            "top_level": tree.stats.get("top_level"), "sah_cost": tree.stats["sah_cost"]}
+
     record["peak_bytes"] = peak_rss_bytes() - before
+    if mode == "instanced":
+        # The updated tree (a refit keeps the old planes) traces at its own rate; a fresh build of
+        # the same transforms beside it (after the peak memory is read: it is not the scene's).
+        fresh = kdcast.InstanceTree(tree.meshes, np.zeros(n, np.int32), tree.instance_matrix, threads=BUILD_THREADS)
+        for name, t in (("updated", tree), ("fresh", fresh)):
+            _, cpu, _ = best_of(lambda: t.intersect(origins, directions, threads=TRACE_THREADS), repeat)
+            record["update"][name + "_primary_mrays_per_s"] = len(origins) / cpu / 1e6
+        record["update"]["fresh_sah_cost"] = fresh.stats["sah_cost"]
     return record
 
 
@@ -355,6 +372,12 @@ def print_table(rows, targets, info):
               f"{pair(r, lambda x: x['preview']['shadows'], '.3f'):>13s} | "
               f"{(format(upd['seconds'], '.4f') if upd else '-'):>9s} "
               f"{(format(100 * upd['share_of_build'], '.1f') + '%' if upd else '-'):>8s}")
+    for r in rows:
+        upd = r.get("instanced", {}).get("update")
+        if upd and "updated_primary_mrays_per_s" in upd:
+            print(f"  update {r['mesh']} x{r['instances']}: top level {upd['top_level']}, SAH cost "
+                  f"{upd['sah_cost']:.1f} (fresh build {upd['fresh_sah_cost']:.1f}), primary Mr/s "
+                  f"{upd['updated_primary_mrays_per_s']:.2f} (fresh build {upd['fresh_primary_mrays_per_s']:.2f})")
     skipped = [r for r in rows if "skipped" in r.get("flattened", {})]
     for r in skipped:
         print(f"  flattened {r['mesh']} x{r['instances']} skipped: {r['flattened']['skipped']}")
