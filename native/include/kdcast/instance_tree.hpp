@@ -115,9 +115,10 @@ public:
     // The same meshes and instances with new transforms: the meshes' trees are kept and the world
     // boxes mapped again. The top level keeps this tree's nodes (planes and structure) and sends
     // each new world box to every leaf it overlaps (refit; the root cell grows to hold the boxes),
-    // unless the refit's SAH cost (times the root's area) exceeds the last full build's by more than
-    // refit_margin: then it is built again, as a fresh InstanceTree's. Either way the hits are the flattened scene's,
-    // as a fresh InstanceTree's are; only the tree (and so the trace speed) may differ.
+    // unless the refit's SAH cost (times the root's area) exceeds the last full build's by more
+    // than refit_margin: then it is built again, as a fresh InstanceTree's. Either way the hits
+    // are the flattened scene's, as a fresh InstanceTree's are; only the tree (and so the trace
+    // speed) may differ. stats().top_level says which.
     InstanceTree moved(std::vector<Affine3> to_world, BuildMonitor* monitor = nullptr) const;
 
     // A refit whose SAH cost is more than this factor over the last full build's is rebuilt. The
@@ -183,8 +184,8 @@ private:
     };
 
     // Planes per axis the top level tries at nodes of many instances (SweepBuilder::build_binned),
-    // in the first build and in moved() alike, so an update is the tree a fresh build gives, and is
-    // mostly the world boxes rather than event sorts.
+    // in the first build and in a moved() that rebuilds alike, so that rebuild is the tree a fresh
+    // build gives, and is mostly the world boxes rather than event sorts.
     static constexpr std::uint32_t top_bins = 32;
 
     // world_box_of maps cover boxes in float while the terms |L_r| . reach stay below this (far
