@@ -97,8 +97,13 @@ class TreeBuild:
             state.stats["build_seconds"] = seconds
         else:
             state.stats.setdefault("build_seconds", seconds)
-        state.stats["update"] = ("top level only, in {}".format(duration(seconds))
-                                 if self.moved_tree is not None else None)
+        state.stats["update"] = None
+        if self.moved_tree is not None:
+            # InstanceTree.update refits the top level's planes, or rebuilds it when that costs
+            # too much: stats["top_level"] says which.
+            how = {"refit": "refitted", "rebuilt": "rebuilt"}.get(tree.stats.get("top_level"))
+            state.stats["update"] = "top level only{}, in {}".format(
+                " ({})".format(how) if how else "", duration(seconds))
         state.build_settings = {k: v for k, v in self.arguments.items() if k != "threads"}
         state.threads = self.arguments.get("threads")
         state.export_seconds = self.arrays.seconds

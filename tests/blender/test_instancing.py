@@ -247,6 +247,9 @@ def test_moving_an_instance_updates_only_the_top_level(addon, kdcast, settings):
     moved = render(settings, "AUTO")
     state = addon.session.state()
     assert state.tree is tree and state.stats["update"].startswith("top level only")
+    # The kept top level says whether its planes were refitted or it was rebuilt.
+    how = {"refit": "(refitted)", "rebuilt": "(rebuilt)"}[tree.stats["top_level"]]
+    assert how in state.stats["update"]
     assert not np.allclose(moved, first)
     # The same picture as a fresh build of the moved scene.
     addon.session.reset()
