@@ -1,8 +1,9 @@
-"""kdcast_run.py on geometry-nodes scatters of the glmark2 bunny: export, build, peak memory and
-the 640 x 480 preview, through the add-on as an artist's `blender -b` run takes it.
+"""kdcast_run.py on geometry-nodes scatters of a glmark2 scan (the bunny unless --mesh says
+another): export, build, peak memory and the 640 x 480 preview, through the add-on as an artist's
+`blender -b` run takes it.
 
-    python bench/bench_scatter_run.py [--counts 1 100 1000 10000] [--off 1 100] [--threads 2]
-                                      [--json out.json]
+    python bench/bench_scatter_run.py [--mesh bunny] [--counts 1 100 1000 10000] [--off 1 100]
+                                      [--threads 2] [--json out.json]
 
 Each scene is made by blender_scripts/scatter_scene.py and saved; each run is one fresh
 `blender -b scene.blend -P kdcast_run.py -- --no-brute` process, whose peak resident size
@@ -35,16 +36,17 @@ def blender(*args, blend=None):
     return done, peak
 
 
-def run(count, instancing, threads, folder):
-    blend = os.path.join(folder, "scatter-{}.blend".format(count))
+def run(mesh, count, instancing, threads, folder):
+    blend = os.path.join(folder, "scatter-{}-{}.blend".format(mesh, count))
     if not os.path.exists(blend):
-        blender("-P", "blender_scripts/scatter_scene.py", "--", "--out", blend, "--count", str(count))
+        blender("-P", "blender_scripts/scatter_scene.py", "--", "--out", blend, "--count", str(count),
+                "--mesh", mesh)
     out = os.path.join(folder, "run-{}-{}".format(count, instancing))
     _, peak = blender("-P", "blender_scripts/kdcast_run.py", "--", "--out", out, "--no-brute",
                       "--threads", str(threads), "--instancing", instancing, blend=blend)
     with open(os.path.join(out, "report.json"), encoding="utf-8") as handle:
         report = json.load(handle)
-    return dict(bunnies=count, instancing=report["instancing"], shown_triangles=report["triangles"],
+    return dict(mesh=mesh, instances=count, instancing=report["instancing"], shown_triangles=report["triangles"],
                 unique_triangles=report.get("unique_triangles") or report["triangles"],
                 export_seconds=report["export_seconds"], build_seconds=report["build_seconds"],
                 tree_memory_bytes=report["memory_bytes"], peak_rss_bytes=peak,
@@ -53,6 +55,7 @@ def run(count, instancing, threads, folder):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mesh", default="bunny", help="a scan of bench/real_meshes.py (bunny, horse, cat, asteroid)")
     parser.add_argument("--counts", type=int, nargs="+", default=[1, 100, 1000, 10000])
     parser.add_argument("--off", type=int, nargs="*", default=[1, 100])
     parser.add_argument("--threads", type=int, default=2)
@@ -61,15 +64,15 @@ def main(argv=None):
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for count in args.counts:
-            rows.append(run(count, "auto", args.threads, folder))
+            rows.append(run(args.mesh, count, "auto", args.threads, folder))
         for count in args.off:
-            rows.append(run(count, "off", args.threads, folder))
-    print("| bunnies | tree | triangles shown | stored | export s | build s | tree MB | peak RSS GB "
-          "| preview 640x480 s |")
+            rows.append(run(args.mesh, count, "off", args.threads, folder))
+    print("| {} | tree | triangles shown | stored | export s | build s | tree MB | peak RSS GB "
+          "| preview 640x480 s |".format(args.mesh + " instances"))
     print("|---:|---|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         print("| {:,} | {} | {:,} | {:,} | {:.3f} | {:.3f} | {:.1f} | {:.2f} | {:.3f} |".format(
-            r["bunnies"], r["instancing"], r["shown_triangles"], r["unique_triangles"],
+            r["instances"], r["instancing"], r["shown_triangles"], r["unique_triangles"],
             r["export_seconds"], r["build_seconds"], r["tree_memory_bytes"] / 1e6,
             r["peak_rss_bytes"] / 1e9, r["preview_seconds"]))
     info = dict(machine=platform.platform(), cpus=os.cpu_count(), threads=args.threads, rows=rows)

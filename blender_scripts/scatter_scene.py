@@ -1,10 +1,10 @@
 """A geometry-nodes scatter scene: COUNT instances of one mesh on a floor, saved as a .blend.
 
     blender -b --factory-startup --python-exit-code 1 -P blender_scripts/scatter_scene.py -- \\
-        --out scene.blend [--count 100] [--mesh bunny|ico] [--seed 0]
+        --out scene.blend [--count 100] [--mesh bunny|horse|cat|asteroid|ico] [--seed 0]
 
-An "Instance on Points" of the mesh (the glmark2 bunny through bench/real_meshes.py, or an ico
-sphere) on a jittered square grid, each instance turned about Z and scaled at random by the
+An "Instance on Points" of the mesh (one of glmark2's scans through bench/real_meshes.py, or an
+ico sphere) on a jittered square grid, each instance turned about Z and scaled at random by the
 node tree, plus a floor, a camera that sees them all and a point light: the scene of the
 instancing measurements (kdcast_run.py on it, docs/benchmarks.md) and of tests/headless.
 """
@@ -23,13 +23,14 @@ sys.path.insert(0, os.path.join(os.path.dirname(SCRIPTS), "bench"))
 sys.path.insert(0, SCRIPTS)
 
 import headless  # noqa: E402
+import real_meshes  # noqa: E402
 
 
 def parse_arguments(argv):
     parser = argparse.ArgumentParser(prog="scatter_scene.py", description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, help="the .blend file to write")
     parser.add_argument("--count", type=headless.positive_int, default=100)
-    parser.add_argument("--mesh", choices=("bunny", "ico"), default="bunny")
+    parser.add_argument("--mesh", choices=tuple(real_meshes.REAL_MESHES) + ("ico",), default="bunny")
     parser.add_argument("--seed", type=int, default=0)
     return parser.parse_args(argv)
 
@@ -59,15 +60,14 @@ def source_mesh(kind):
         bm.free()
         mesh.transform(__import__("mathutils").Matrix.Translation((0, 0, 0.5)))
         return mesh
-    import real_meshes
-    vertices, triangles = real_meshes.load_real_mesh("bunny")
+    vertices, triangles = real_meshes.load_real_mesh(kind)
     vertices = vertices.astype(np.float64)
     vertices -= (vertices.min(axis=0) + vertices.max(axis=0)) / 2
     vertices /= np.ptp(vertices, axis=0).max()
-    # The scan is Y-up: make it Z-up, standing on the floor.
-    vertices = vertices[:, [0, 2, 1]] * np.array([1.0, -1.0, 1.0])
-    vertices[:, 2] -= vertices[:, 2].min()
-    return mesh_data("Bunny", vertices, triangles)
+    if kind == "bunny":  # the OBJ scan is Y-up: make it Z-up (the 3DS ones are Z-up already)
+        vertices = vertices[:, [0, 2, 1]] * np.array([1.0, -1.0, 1.0])
+    vertices[:, 2] -= vertices[:, 2].min()  # standing on the floor
+    return mesh_data(kind.capitalize(), vertices, triangles)
 
 
 def geometry_nodes_group(name):
