@@ -99,6 +99,24 @@ def test_one_origin_and_directions_with_zero_components_keep_their_hits():
     assert_orders_agree(kdcast.KdTree(*mesh), o, d, np.inf)
 
 
+def test_keys_that_share_a_digit_keep_their_hits():
+    # The radix sort skips a digit that every key shares (ray_order.cpp). From one origin the key
+    # is the direction's code: the eight diagonals all get the top cell, so their keys differ in
+    # the packet class (the upper digit) alone; one diagonal repeated gives equal keys, which keep
+    # their given order. Both above the 256 rays where the radix sort starts, and one below.
+    rng = np.random.default_rng(13)
+    tree = kdcast.KdTree(*geometry.goal_scene(2000))
+    diagonals = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float32)
+    for n in (600, 100):
+        o = np.tile(np.float32([0.1, -3.0, 1.0]), (n, 1))
+        assert_orders_agree(tree, o, diagonals[rng.integers(0, 8, n)], np.inf)
+        assert_orders_agree(tree, o, np.repeat(diagonals[5:6], n, axis=0), np.inf)
+    # Scattered origins, each ray twice (equal keys) among bounds given per ray.
+    o, d = bounce_rays(rng, geometry.goal_scene(2000), 700)
+    o, d = np.concatenate([o, o]), np.concatenate([d, d])
+    assert_orders_agree(tree, o, d, rng.uniform(0.5, 4.0, len(o)), t_min=rng.uniform(0.0, 1e-3, len(o)))
+
+
 @pytest.mark.parametrize("intersector", ["fast", "float64"])
 def test_orders_agree_for_the_other_intersectors(intersector):
     # No packets there: every order traces the rays one by one.

@@ -1,6 +1,6 @@
-// The coherent order of a ray batch (see ray_order.hpp): one 32-bit key per ray, packed above the
+// The coherent order of a ray batch (see ray_order.hpp): one 26-bit key per ray, packed above the
 // ray's index into a 64-bit word, then a stable least-significant-digit radix sort of the words
-// on their upper half, 11 bits a pass, skipping the digits every key shares.
+// on their upper half, 13 bits a pass, skipping the digits every key shares.
 #include "kdcast/ray_order.hpp"
 
 #include <algorithm>
@@ -14,26 +14,16 @@ namespace kdcast {
 
 namespace {
 
-constexpr int origin_bits = 9;      // per axis
-constexpr int direction_bits = 13;  // per minor axis
-constexpr int class_shift = 27;
+// 7 bits an axis traced as fast as 9 (round 4 of docs/benchmarks.md) and leave a 26-bit key, which
+// two 13-bit radix passes sort (three for 32 bits).
+constexpr int origin_bits = 7;      // per axis
+constexpr int direction_bits = 10;  // per minor axis
+constexpr int class_shift = 21;     // above 3 x 7 origin bits or 2 x 10 direction bits
+constexpr int key_bits = class_shift + 5;  // the class takes 0..24
 
-// Bit i of a 9-bit x moved to bit 3i: a table, so a Morton code costs three loads.
-struct SpreadBy3 {
-    std::uint32_t table[512];
-    constexpr SpreadBy3() : table() {
-        for (std::uint32_t x = 0; x < 512; ++x) {
-            std::uint32_t r = 0;
-            for (int i = 0; i < 9; ++i) r |= ((x >> i) & 1u) << (3 * i);
-            table[x] = r;
-        }
-    }
-};
-constexpr SpreadBy3 spread_by_3{};
-
-// The low 13 bits of x, spread to every second bit.
+// The low 10 bits of x, spread to every second bit.
 std::uint32_t spread_by_2(std::uint32_t x) {
-    x &= 0x1fff;
+    x &= (1u << direction_bits) - 1;
     x = (x | x << 8) & 0x00ff00ffu;
     x = (x | x << 4) & 0x0f0f0f0fu;
     x = (x | x << 2) & 0x33333333u;
@@ -54,27 +44,51 @@ inline std::uint32_t float_bits(float x) {
     return b;
 }
 
+// Without branches or calls (max_axis spelled out in 0/1 arithmetic), so that the key loop runs on
+// vectors.
 inline std::uint32_t class_of(const Vec3f& d) {
     const std::uint32_t x = float_bits(d.x), y = float_bits(d.y), z = float_bits(d.z);
-    const bool has_zero = ((x << 1) == 0) | ((y << 1) == 0) | ((z << 1) == 0);  // +0 or -0
+    const std::uint32_t has_zero = std::uint32_t((x << 1) == 0) | std::uint32_t((y << 1) == 0) |
+                                   std::uint32_t((z << 1) == 0);  // +0 or -0
     const std::uint32_t octant = (~x >> 31) | (~y >> 31) << 1 | (~z >> 31) << 2;  // bit set: positive
-    // The watertight shear's major axis, as RayShear picks it (triangle.hpp).
-    const std::uint32_t cls = 3u * octant + std::uint32_t(max_axis(abs(d)));
-    return has_zero ? no_packet_class : cls;
+    // The watertight shear's major axis, as RayShear picks it (triangle.hpp, max_axis):
+    // x >= y ? (x >= z ? 0 : 2) : (y >= z ? 1 : 2).
+    const float ax = std::abs(d.x), ay = std::abs(d.y), az = std::abs(d.z);
+    const std::uint32_t x_ge_y = ax >= ay, x_ge_z = ax >= az, y_ge_z = ay >= az;
+    const std::uint32_t axis = 2u - 2u * (x_ge_y & x_ge_z) - ((x_ge_y ^ 1u) & y_ge_z);
+    const std::uint32_t zero_mask = 0u - has_zero;
+    return ((3u * octant + axis) & ~zero_mask) | (no_packet_class & zero_mask);
+}
+
+// The low 7 bits of x moved to bits 0, 3, ..., 18 (the 10-bit magic numbers, less their first step).
+inline std::uint32_t spread_by_3(std::uint32_t x) {
+    x = (x | x << 8) & 0x0300f00fu;
+    x = (x | x << 4) & 0x030c30c3u;
+    x = (x | x << 2) & 0x09249249u;
+    return x;
+}
+
+// cell<origin_bits> without branches: max, min, and a signed conversion, which vectors have.
+inline std::uint32_t origin_cell(float x) {
+    constexpr float top = float((1u << origin_bits) - 1);
+    const float m = x > 0.0f ? x : 0.0f;  // NaN goes to 0
+    return std::uint32_t(std::int32_t(m < top ? m : top));
 }
 
 // How a batch's keys are made: the origin box it quantizes over, or direction codes when the box
 // is a point.
 struct KeyFrame {
-    Vec3f origin_lower, origin_scale;  // origin cell = (origin - lower) * scale, in [0, 512)
+    Vec3f origin_lower, origin_scale;  // origin cell = (origin - lower) * scale, in [0, 128)
     bool by_direction = false;
 
     static KeyFrame of(const Ray* rays, std::size_t count) {
         KeyFrame f;
         Vec3f lo = rays[0].origin, hi = rays[0].origin;
         for (std::size_t i = 1; i < count; ++i) {
-            lo = min(lo, rays[i].origin);
-            hi = max(hi, rays[i].origin);
+            // a < b ? a : b compiles to one minss / maxss each, without branches
+            const Vec3f& o = rays[i].origin;
+            lo = {o.x < lo.x ? o.x : lo.x, o.y < lo.y ? o.y : lo.y, o.z < lo.z ? o.z : lo.z};
+            hi = {o.x > hi.x ? o.x : hi.x, o.y > hi.y ? o.y : hi.y, o.z > hi.z ? o.z : hi.z};
         }
         f.origin_lower = lo;
         const float cells = float(1u << origin_bits);
@@ -89,9 +103,12 @@ struct KeyFrame {
 
     std::uint32_t origin_key(const Ray& ray) const {
         const Vec3f c = (ray.origin - origin_lower) * origin_scale;
-        const std::uint32_t* spread = spread_by_3.table;
-        return class_of(ray.direction) << class_shift | spread[cell<origin_bits>(c.x)] |
-               spread[cell<origin_bits>(c.y)] << 1 | spread[cell<origin_bits>(c.z)] << 2;
+        return class_of(ray.direction) << class_shift | spread_by_3(origin_cell(c.x)) |
+               spread_by_3(origin_cell(c.y)) << 1 | spread_by_3(origin_cell(c.z)) << 2;
+    }
+
+    void origin_keys(const Ray* rays, std::size_t n, std::uint32_t* keys) const {
+        for (std::size_t k = 0; k < n; ++k) keys[k] = origin_key(rays[k]);
     }
 
     // The direction as the shear sees it: the two minor components over the major one, in [0, 1].
@@ -107,22 +124,27 @@ struct KeyFrame {
 // Small batches: a comparison sort costs less than the radix sort's histograms.
 constexpr std::size_t radix_sort_minimum = 256;
 
-// The radix sort's digits: three of 11 bits cover a 32-bit key (one pass fewer than bytes), and
-// a digit's 2048 counts (8 KB) stay in the first-level cache.
-constexpr int digit_bits = 11;
-constexpr int digits = (32 + digit_bits - 1) / digit_bits;
+// The radix sort's digits: two of 13 bits cover the 26-bit key. A pass over the words costs more
+// than the counts of its digit (32 KB) do in the second-level cache.
+constexpr int digit_bits = 13;
+constexpr int digits = (key_bits + digit_bits - 1) / digit_bits;
 constexpr std::uint32_t digit_values = 1u << digit_bits;
 using DigitCounts = std::array<std::array<std::uint32_t, digit_values>, digits>;
 
 inline std::uint32_t digit(std::uint32_t key, int d) { return (key >> (digit_bits * d)) & (digit_values - 1); }
 
 // words[i] = key(ray i) << 32 | i, and the digit histograms of the keys.
-template <class Key>
-void make_words(const Ray* rays, std::size_t count, const Key& key, std::uint64_t* words, DigitCounts& counts) {
-    for (std::size_t i = 0; i < count; ++i) {
-        const std::uint32_t k = key(rays[i]);
-        words[i] = std::uint64_t(k) << 32 | i;
-        for (int d = 0; d < digits; ++d) ++counts[d][digit(k, d)];
+template <class Keys>
+void make_words(const Ray* rays, std::size_t count, const Keys& keys_of, std::uint64_t* words, DigitCounts& counts) {
+    constexpr std::size_t block = 256;
+    std::uint32_t keys[block];
+    for (std::size_t first = 0; first < count; first += block) {
+        const std::size_t n = std::min(block, count - first);
+        keys_of(rays + first, n, keys);  // apart from the histograms' increments: on vectors
+        for (std::size_t k = 0; k < n; ++k) {
+            words[first + k] = std::uint64_t(keys[k]) << 32 | (first + k);
+            for (int d = 0; d < digits; ++d) ++counts[d][digit(keys[k], d)];
+        }
     }
 }
 
@@ -184,10 +206,16 @@ void coherent_order(const Ray* rays, std::size_t count, std::vector<std::uint32_
     if (count == 0) return;
     const KeyFrame frame = KeyFrame::of(rays, count);
     std::unique_ptr<std::uint64_t[]> words(new std::uint64_t[2 * count]);  // the sort's two buffers
-    DigitCounts counts{};
-    if (frame.by_direction) make_words(rays, count, &KeyFrame::direction_key, words.get(), counts);
-    else make_words(rays, count, [&](const Ray& r) { return frame.origin_key(r); }, words.get(), counts);
-    sort_by_upper_half(words.get(), words.get() + count, count, counts, order.data());
+    const std::unique_ptr<DigitCounts> counts(new DigitCounts{});           // 64 KB: not on the stack
+    if (frame.by_direction) {
+        make_words(rays, count, [](const Ray* r, std::size_t n, std::uint32_t* keys) {
+            for (std::size_t k = 0; k < n; ++k) keys[k] = KeyFrame::direction_key(r[k]);
+        }, words.get(), *counts);
+    } else {
+        make_words(rays, count, [&](const Ray* r, std::size_t n, std::uint32_t* keys) { frame.origin_keys(r, n, keys); },
+                   words.get(), *counts);
+    }
+    sort_by_upper_half(words.get(), words.get() + count, count, *counts, order.data());
 }
 
 }  // namespace kdcast
