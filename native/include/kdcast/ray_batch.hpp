@@ -10,6 +10,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <new>
 #include <type_traits>
 #include <vector>
 
@@ -75,9 +76,11 @@ void for_each_chunk(const RayT<Real>* rays, std::size_t count, bool sorted, int 
                 chunk(rays + b, e - b, b, nullptr);
                 continue;
             }
-            RayT<Real> gathered[batch_grain];
-            for (std::size_t k = b; k < e; ++k) gathered[k - b] = rays[order[k]];
-            chunk(gathered, e - b, b, order.data() + b);
+            // Raw storage: an array of rays would first be filled with default ones (32 KB a chunk).
+            alignas(RayT<Real>) unsigned char storage[batch_grain * sizeof(RayT<Real>)];
+            RayT<Real>* gathered = reinterpret_cast<RayT<Real>*>(storage);
+            for (std::size_t k = b; k < e; ++k) new (gathered + (k - b)) RayT<Real>(rays[order[k]]);
+            chunk(std::launder(gathered), e - b, b, order.data() + b);
         }
     });
 }
