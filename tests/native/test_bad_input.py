@@ -127,6 +127,12 @@ BAD_RAYS = [
     (O, D, dict(t_min=np.array([np.inf, 0, 0, 0, 0, 0]), t_max=np.array([1.0, 1, 1, np.nan, 1, 1])), ValueError,
      re.escape("t_max[3] is NaN")),
     (O, D, dict(t_min=np.array([0, 0, np.inf, 0, 0, 0])), ValueError, re.escape("t_min[2] is +inf")),
+    # Scalar bounds are checked once, not per row (fill_rays): as row 0's, after every coordinate.
+    (O, D, dict(t_max=float("nan")), ValueError, re.escape("t_max[0] is NaN")),
+    (O, D, dict(t_min=float("inf")), ValueError, re.escape("t_min[0] is +inf")),
+    (O, D, dict(t_min=float("inf"), t_max=float("nan")), ValueError, re.escape("t_max[0] is NaN")),
+    (with_row(O, 4, (0, np.nan, 0)), D, dict(t_min=float("nan")), ValueError,
+     re.escape("origins[4] has a NaN coordinate")),
     (O, D, dict(threads=0), ValueError, r"threads"),
 ]
 

@@ -192,6 +192,7 @@ public:
         }
     }
     double operator[](std::size_t i) const { return data_ ? data_[i] : scalar_; }
+    bool scalar() const { return data_ == nullptr; }
 
 private:
     py::array_t<double, py::array::c_style | py::array::forcecast> values_;
@@ -199,10 +200,47 @@ private:
     double scalar_;
 };
 
-// origins and directions (R, 3), finite, no zero-length direction; t_min/t_max scalar or (R,).
-// One pass straight from the numpy buffers into rays: ray batches are large and this runs per
-// query. Errors are raised in a fixed order whatever the rays' order: a bad coordinate or
-// direction first, then a NaN t_min, a NaN t_max, a t_min of +inf (each at its first row).
+// The checks of one row of origins and directions, in the order their errors are raised: a bad
+// coordinate, then a zero or too short direction (judged after the rounding to Real).
+template <class T, class Real>
+void check_ray_row(const T* oi, const T* di, std::size_t i) {
+    const T position_limit = T(max_position), direction_limit = T(float32_max);
+    for (int k = 0; k < 6; ++k) {
+        const T x = k < 3 ? oi[k] : di[k - 3];
+        const T limit = k < 3 ? position_limit : direction_limit;
+        if (!(std::abs(x) <= limit))  // NaN fails too
+            bad_coordinate(k < 3 ? "origins" : "directions", py::ssize_t(i), double(x), k < 3 ? max_position : float32_max);
+    }
+    const Vec3<Real> dir{Real(di[0]), Real(di[1]), Real(di[2])};
+    if (!(max_component(abs(dir)) >= Real(min_direction))) {
+        if (dir.x == Real(0) && dir.y == Real(0) && dir.z == Real(0))
+            throw py::value_error("directions[" + std::to_string(i) + "] has zero length");
+        throw py::value_error("directions[" + std::to_string(i) + "] is too short to trace (largest component below 1e-30)");
+    }
+}
+
+// Whether every row passes check_ray_row: loops without branches, which run on vectors (a batch
+// is large and this runs per query); only a batch with a bad row is walked row by row.
+template <class T, class Real>
+bool ray_rows_valid(const T* po, const T* pd, std::size_t count) {
+    // The limits in T: rounded to float they are the largest floats within them, so comparing in
+    // T accepts exactly the values that the comparison in double accepts.
+    const T position_limit = T(max_position), direction_limit = T(float32_max);
+    unsigned ok = 1;
+    for (std::size_t j = 0; j < 3 * count; ++j)
+        ok &= unsigned(std::abs(po[j]) <= position_limit) & unsigned(std::abs(pd[j]) <= direction_limit);
+    for (std::size_t i = 0; i < count; ++i) {
+        const Real x = std::abs(Real(pd[3 * i])), y = std::abs(Real(pd[3 * i + 1])), z = std::abs(Real(pd[3 * i + 2]));
+        const Real m = x > y ? x : y;
+        ok &= unsigned((m > z ? m : z) >= Real(min_direction));
+    }
+    return ok != 0;
+}
+
+// origins and directions (R, 3), finite, no zero-length direction; t_min/t_max scalar or (R,),
+// straight from the numpy buffers into rays. Errors are raised in a fixed order whatever the
+// rays' order: a bad coordinate or direction first, then a NaN t_min, a NaN t_max, a t_min of
+// +inf (each at its first row).
 template <class T, class Real>
 void fill_rays(const py::array& origins, const py::array& directions, const RayBound& lo, const RayBound& hi,
                std::vector<RayT<Real>>& rays) {
@@ -210,37 +248,27 @@ void fill_rays(const py::array& origins, const py::array& directions, const RayB
     auto d = converted<T>(directions);
     const T* po = o.data();
     const T* pd = d.data();
-    constexpr std::size_t none = ~std::size_t(0);
-    std::size_t nan_min = none, nan_max = none, inf_min = none;
-    // The limits in T: rounded to float they are the largest floats within them, so comparing in
-    // T accepts exactly the values that the comparison in double accepts.
-    const T position_limit = T(max_position), direction_limit = T(float32_max);
-    for (std::size_t i = 0; i < rays.size(); ++i) {
+    const std::size_t count = rays.size();
+    if (!ray_rows_valid<T, Real>(po, pd, count))
+        for (std::size_t i = 0; i < count; ++i) check_ray_row<T, Real>(po + 3 * i, pd + 3 * i, i);
+    for (std::size_t i = 0; i < count; ++i) {
         const T* oi = po + 3 * i;
         const T* di = pd + 3 * i;
-        bool ok = true;
-        for (int k = 0; k < 3; ++k)  // NaN fails too
-            ok &= std::abs(oi[k]) <= position_limit && std::abs(di[k]) <= direction_limit;
-        if (!ok) {
-            for (int k = 0; k < 6; ++k) {
-                const double x = double(k < 3 ? oi[k] : di[k - 3]), limit = k < 3 ? max_position : float32_max;
-                if (!(std::abs(x) <= limit)) bad_coordinate(k < 3 ? "origins" : "directions", py::ssize_t(i), x, limit);
-            }
-        }
         RayT<Real>& r = rays[i];
         r.origin = Vec3<Real>(Real(oi[0]), Real(oi[1]), Real(oi[2]));
         r.direction = Vec3<Real>(Real(di[0]), Real(di[1]), Real(di[2]));
-        if (!(max_component(abs(r.direction)) >= Real(min_direction))) {
-            if (r.direction.x == Real(0) && r.direction.y == Real(0) && r.direction.z == Real(0))
-                throw py::value_error("directions[" + std::to_string(i) + "] has zero length");
-            throw py::value_error("directions[" + std::to_string(i) + "] is too short to trace (largest component below 1e-30)");
-        }
+        r.tmin = Real(lo[i]);
+        r.tmax = Real(hi[i]);
+    }
+    constexpr std::size_t none = ~std::size_t(0);
+    std::size_t nan_min = none, nan_max = none, inf_min = none;
+    // Scalar bounds (the usual case) are row 0's for every row: checked once.
+    const std::size_t bound_rows = lo.scalar() && hi.scalar() ? std::min<std::size_t>(count, 1) : count;
+    for (std::size_t i = 0; i < bound_rows; ++i) {
         const double t0 = lo[i], t1 = hi[i];
         if (std::isnan(t0) && nan_min == none) nan_min = i;
         if (std::isnan(t1) && nan_max == none) nan_max = i;
         if (t0 == std::numeric_limits<double>::infinity() && inf_min == none) inf_min = i;
-        r.tmin = Real(t0);
-        r.tmax = Real(t1);
     }
     if (nan_min != none) throw py::value_error("t_min[" + std::to_string(nan_min) + "] is NaN");
     if (nan_max != none) throw py::value_error("t_max[" + std::to_string(nan_max) + "] is NaN");
