@@ -3,13 +3,13 @@
 // watertight test's axis order, and they pay when the rays also start near each other and point
 // the same way: then the walk from the root to the rays' region is shared. A batch in any order
 // (ambient-occlusion rays from scattered hit points, shadow rays of a script) is brought into
-// such an order by sorting it on one 26-bit key per ray:
+// such an order by sorting it on one 32-bit key per ray:
 //
-//   bits 25..21  the packet class: direction signs and major axis (24 classes; 24: a direction
+//   bits 31..27  the packet class: direction signs and major axis (24 classes; 24: a direction
 //                with a zero component, which never shares a packet)
-//   bits 20..0   the Morton code of the origin, 7 bits per axis over the batch's origin box; or,
+//   bits 26..0   the Morton code of the origin, 9 bits per axis over the batch's origin box; or,
 //                when every ray starts at one point (a camera), the Morton code of the direction
-//                in its class (d_minor / |d_major|, 10 bits each)
+//                in its class (d_minor / |d_major|, 13 bits each)
 //
 // Rays from nearby points share the descent to their region, which is most of an incoherent
 // ray's walk; a camera's rays, ordered by direction, go from a row-major image to square tiles.

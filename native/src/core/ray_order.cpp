@@ -1,10 +1,11 @@
-// The coherent order of a ray batch (see ray_order.hpp): one 26-bit key per ray, packed above the
+// The coherent order of a ray batch (see ray_order.hpp): one 32-bit key per ray, packed above the
 // ray's index into a 64-bit word, then a stable least-significant-digit radix sort of the words
-// on their upper half, 13 bits a pass, skipping the digits every key shares.
+// on their upper half, 11 bits a pass, skipping the digits every key shares.
 #include "kdcast/ray_order.hpp"
 
 #include <algorithm>
 #include <array>
+#include <cstddef>
 #include <cstring>
 #include <memory>
 
@@ -14,14 +15,14 @@ namespace kdcast {
 
 namespace {
 
-// 7 bits an axis traced as fast as 9 (round 4 of docs/benchmarks.md) and leave a 26-bit key, which
-// two 13-bit radix passes sort (three for 32 bits).
-constexpr int origin_bits = 7;      // per axis
-constexpr int direction_bits = 10;  // per minor axis
-constexpr int class_shift = 21;     // above 3 x 7 origin bits or 2 x 10 direction bits
-constexpr int key_bits = class_shift + 5;  // the class takes 0..24
+// 9 bits an axis: 7, which would leave a 26-bit key for two 13-bit passes, cost the packets 4 %
+// more instructions on the stadium's bounce rays (docs/benchmarks.md, round 5).
+constexpr int origin_bits = 9;      // per axis
+constexpr int direction_bits = 13;  // per minor axis
+constexpr int class_shift = 27;     // above 3 x 9 origin bits or 2 x 13 direction bits
+constexpr int key_bits = 32;
 
-// The low 10 bits of x, spread to every second bit.
+// The low 13 bits of x, spread to every second bit.
 std::uint32_t spread_by_2(std::uint32_t x) {
     x &= (1u << direction_bits) - 1;
     x = (x | x << 8) & 0x00ff00ffu;
@@ -60,8 +61,9 @@ inline std::uint32_t class_of(const Vec3f& d) {
     return ((3u * octant + axis) & ~zero_mask) | (no_packet_class & zero_mask);
 }
 
-// The low 7 bits of x moved to bits 0, 3, ..., 18 (the 10-bit magic numbers, less their first step).
+// The low 9 bits of x moved to bits 0, 3, ..., 24, in shifts and masks that vectors have.
 inline std::uint32_t spread_by_3(std::uint32_t x) {
+    x = (x | x << 16) & 0x030000ffu;
     x = (x | x << 8) & 0x0300f00fu;
     x = (x | x << 4) & 0x030c30c3u;
     x = (x | x << 2) & 0x09249249u;
@@ -77,19 +79,45 @@ inline std::uint32_t origin_cell(float x) {
 
 // How a batch's keys are made: the origin box it quantizes over, or direction codes when the box
 // is a point.
+static_assert(offsetof(Ray, origin) == 0 && offsetof(Ray, direction) == sizeof(Vec3f), "KeyFrame::of reads a ray's first four floats");
+
 struct KeyFrame {
-    Vec3f origin_lower, origin_scale;  // origin cell = (origin - lower) * scale, in [0, 128)
+    Vec3f origin_lower, origin_scale;  // origin cell = (origin - lower) * scale, in [0, 512)
     bool by_direction = false;
 
     static KeyFrame of(const Ray* rays, std::size_t count) {
         KeyFrame f;
-        Vec3f lo = rays[0].origin, hi = rays[0].origin;
+        // The box over a ray's first four floats (its origin and direction.x, which is not
+        // used): one vector min and one max a ray.
+        float lo4[4], hi4[4];
+        std::memcpy(lo4, &rays[0], sizeof lo4);
+        std::memcpy(hi4, &rays[0], sizeof hi4);
+#if defined(__GNUC__) && !defined(__clang__)
+        // GCC's vector ?: is minps / maxps (the bit-operation select of packet_kernel.inl, which
+        // Clang needs too, costs more than the scalar loop saves)
+        typedef float Float4 __attribute__((vector_size(16)));
+        Float4 lo_v, hi_v;
+        std::memcpy(&lo_v, lo4, sizeof lo_v);
+        hi_v = lo_v;
         for (std::size_t i = 1; i < count; ++i) {
-            // a < b ? a : b compiles to one minss / maxss each, without branches
-            const Vec3f& o = rays[i].origin;
-            lo = {o.x < lo.x ? o.x : lo.x, o.y < lo.y ? o.y : lo.y, o.z < lo.z ? o.z : lo.z};
-            hi = {o.x > hi.x ? o.x : hi.x, o.y > hi.y ? o.y : hi.y, o.z > hi.z ? o.z : hi.z};
+            Float4 o;
+            std::memcpy(&o, &rays[i], sizeof o);
+            lo_v = o < lo_v ? o : lo_v;
+            hi_v = o > hi_v ? o : hi_v;
         }
+        std::memcpy(lo4, &lo_v, sizeof lo4);
+        std::memcpy(hi4, &hi_v, sizeof hi4);
+#else
+        for (std::size_t i = 1; i < count; ++i) {
+            float o[4];
+            std::memcpy(o, &rays[i], sizeof o);
+            for (int a = 0; a < 4; ++a) {
+                lo4[a] = o[a] < lo4[a] ? o[a] : lo4[a];
+                hi4[a] = o[a] > hi4[a] ? o[a] : hi4[a];
+            }
+        }
+#endif
+        const Vec3f lo(lo4[0], lo4[1], lo4[2]), hi(hi4[0], hi4[1], hi4[2]);
         f.origin_lower = lo;
         const float cells = float(1u << origin_bits);
         for (int a = 0; a < 3; ++a) {
@@ -124,9 +152,9 @@ struct KeyFrame {
 // Small batches: a comparison sort costs less than the radix sort's histograms.
 constexpr std::size_t radix_sort_minimum = 256;
 
-// The radix sort's digits: two of 13 bits cover the 26-bit key. A pass over the words costs more
-// than the counts of its digit (32 KB) do in the second-level cache.
-constexpr int digit_bits = 13;
+// The radix sort's digits: three of 11 bits cover a 32-bit key (one pass fewer than bytes), and
+// a digit's 2048 counts (8 KB) stay in the first-level cache.
+constexpr int digit_bits = 11;
 constexpr int digits = (key_bits + digit_bits - 1) / digit_bits;
 constexpr std::uint32_t digit_values = 1u << digit_bits;
 using DigitCounts = std::array<std::array<std::uint32_t, digit_values>, digits>;
@@ -206,7 +234,7 @@ void coherent_order(const Ray* rays, std::size_t count, std::vector<std::uint32_
     if (count == 0) return;
     const KeyFrame frame = KeyFrame::of(rays, count);
     std::unique_ptr<std::uint64_t[]> words(new std::uint64_t[2 * count]);  // the sort's two buffers
-    const std::unique_ptr<DigitCounts> counts(new DigitCounts{});           // 64 KB: not on the stack
+    const std::unique_ptr<DigitCounts> counts(new DigitCounts{});
     if (frame.by_direction) {
         make_words(rays, count, [](const Ray* r, std::size_t n, std::uint32_t* keys) {
             for (std::size_t k = 0; k < n; ++k) keys[k] = KeyFrame::direction_key(r[k]);
