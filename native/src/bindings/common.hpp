@@ -249,16 +249,23 @@ void fill_rays(const py::array& origins, const py::array& directions, const RayB
     const T* po = o.data();
     const T* pd = d.data();
     const std::size_t count = rays.size();
-    if (!ray_rows_valid<T, Real>(po, pd, count))
-        for (std::size_t i = 0; i < count; ++i) check_ray_row<T, Real>(po + 3 * i, pd + 3 * i, i);
-    for (std::size_t i = 0; i < count; ++i) {
-        const T* oi = po + 3 * i;
-        const T* di = pd + 3 * i;
-        RayT<Real>& r = rays[i];
-        r.origin = Vec3<Real>(Real(oi[0]), Real(oi[1]), Real(oi[2]));
-        r.direction = Vec3<Real>(Real(di[0]), Real(di[1]), Real(di[2]));
-        r.tmin = Real(lo[i]);
-        r.tmax = Real(hi[i]);
+    // In blocks, so that the rows are read from memory once: checked, then copied from the cache.
+    constexpr std::size_t block = 512;
+    for (std::size_t first = 0; first < count; first += block) {
+        const std::size_t n = std::min(block, count - first);
+        const T* pob = po + 3 * first;
+        const T* pdb = pd + 3 * first;
+        if (!ray_rows_valid<T, Real>(pob, pdb, n))  // the rows before the block are all valid
+            for (std::size_t k = 0; k < n; ++k) check_ray_row<T, Real>(pob + 3 * k, pdb + 3 * k, first + k);
+        for (std::size_t k = 0; k < n; ++k) {
+            const T* oi = pob + 3 * k;
+            const T* di = pdb + 3 * k;
+            RayT<Real>& r = rays[first + k];
+            r.origin = Vec3<Real>(Real(oi[0]), Real(oi[1]), Real(oi[2]));
+            r.direction = Vec3<Real>(Real(di[0]), Real(di[1]), Real(di[2]));
+            r.tmin = Real(lo[first + k]);
+            r.tmax = Real(hi[first + k]);
+        }
     }
     constexpr std::size_t none = ~std::size_t(0);
     std::size_t nan_min = none, nan_max = none, inf_min = none;
