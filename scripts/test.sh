@@ -49,8 +49,9 @@ suite sanitize 1800 bash scripts/sanitize.sh
 suite headless 1200 .venv/bin/python -m pytest -q tests/headless
 suite blender-3.4 1200 "$blender" -b --factory-startup --python-exit-code 1 -P tests/blender/run_in_blender.py
 suite goal-3.4 600 "$blender" -b --factory-startup --python-exit-code 1 -P tests/headless/run_in_blender.py
-# One real window for ~45 tests (three of them build 1.2M triangles each on one thread): about
-# 12-15 min on an idle 2-core machine, over 20 min beside other jobs; the limit only guards hangs.
+# One real window for 45 tests (three of them build 1.2M triangles each on one thread): 16 min in
+# a fresh-clone run on the 2-core machine (2026-12-18), over 20 min beside other jobs; the limit
+# only guards against a hang.
 suite ui-3.4 2400 .venv/bin/python -m pytest -q -rxX --durations=10 tests/ui
 for version in 45 50 52 53; do
   python=.venv-bpy$version/bin/python
