@@ -38,6 +38,9 @@ suite() {  # name, time limit in seconds, command...
   rc=$?
   if [ $rc = 124 ] || [ $rc = 137 ]; then
     echo "test: $name ran past its ${limit} s limit" >&2
+    # The window suite's Blender runs in a session of its own (so Esc and the pointer reach only
+    # it): a killed pytest leaves it behind, busy, slowing every later suite. Stop it.
+    pkill -f "$root/tests/ui/window_channel.py" 2>/dev/null
   fi
   names+=("$name") results+=("$rc") seconds+=($(( $(date +%s) - begin )))
 }
@@ -50,8 +53,8 @@ suite headless 1200 .venv/bin/python -m pytest -q tests/headless
 suite blender-3.4 1200 "$blender" -b --factory-startup --python-exit-code 1 -P tests/blender/run_in_blender.py
 suite goal-3.4 600 "$blender" -b --factory-startup --python-exit-code 1 -P tests/headless/run_in_blender.py
 # One real window for 45 tests (three of them build 1.2M triangles each on one thread): 16 min in
-# a fresh-clone run on the 2-core machine (2026-12-18), over 20 min beside other jobs; the limit
-# only guards against a hang.
+# a fresh-clone run on the 2-core machine (2026-12-18) beside a busy Blender left over from an
+# earlier run, 20 min beside a benchmark; the limit only guards against a hang.
 suite ui-3.4 2400 .venv/bin/python -m pytest -q -rxX --durations=10 tests/ui
 for version in 45 50 52 53; do
   python=.venv-bpy$version/bin/python
