@@ -33,4 +33,13 @@ struct BBox3 {
 using BBox3f = BBox3<float>;
 using BBox3d = BBox3<double>;
 
+// A float box's surface area in double, in one fixed order of operations: the builder's sweep,
+// its binned search and the instance tree's refit price planes by it, so they agree to the bit.
+// (No empty check: voxels and root cells are never empty.)
+inline double area_in_double(const BBox3f& b) {
+    const double dx = double(b.upper.x) - b.lower.x, dy = double(b.upper.y) - b.lower.y,
+                 dz = double(b.upper.z) - b.lower.z;
+    return 2.0 * (dx * dy + dy * dz + dz * dx);
+}
+
 }  // namespace kdcast

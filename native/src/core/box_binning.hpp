@@ -33,13 +33,6 @@ struct BinScratch {
     std::vector<std::uint32_t> below, above, planar;  // per bucket; see binned_split_axis
 };
 
-// A voxel's surface area, in the arithmetic of sweep_axis.
-inline double voxel_area(const BBox3f& voxel) {
-    return 2.0 * ((double(voxel.upper.x) - voxel.lower.x) * (double(voxel.upper.y) - voxel.lower.y) +
-                  (double(voxel.upper.y) - voxel.lower.y) * (double(voxel.upper.z) - voxel.lower.z) +
-                  (double(voxel.upper.z) - voxel.lower.z) * (double(voxel.upper.x) - voxel.lower.x));
-}
-
 // The SAH price of planes across one voxel on one axis, as sweep_axis computes it: offer() prices
 // plane p with its counts on both planar sides (the planar boxes go to the cheaper one, left on a
 // tie) and keeps it in `best` when strictly cheaper than what `best` holds (ties: the earlier plane).
@@ -122,7 +115,7 @@ inline std::uint32_t planes_at_or_below(const std::vector<float>& planes, float 
 template <class Refs, class Cost>
 void binned_split_axis(const Refs& refs, int axis, const BBox3f& voxel, std::uint32_t bins, const Cost& cost,
                        BinScratch& s, SplitCandidate& best) {
-    const double sa = voxel_area(voxel);
+    const double sa = area_in_double(voxel);
     if (!(sa > 0.0) || refs.empty()) return;
     const float lower = voxel.lower[axis], upper = voxel.upper[axis];
     float lo_min = upper, hi_max = lower;
@@ -193,7 +186,7 @@ inline void sort_few(const float* in, std::uint32_t n, float* out) {
 template <int axis, class Refs, class Cost>
 void small_split_axis(const Refs& refs, const BBox3f& voxel, const Cost& cost, SplitCandidate& best) {
     const std::uint32_t n = std::uint32_t(refs.size());
-    const double sa = voxel_area(voxel);
+    const double sa = area_in_double(voxel);
     if (!(sa > 0.0) || n == 0 || n >= binned_min_refs) return;  // find_best_split sends no bigger node
     const PlaneCosts<Cost> price(cost, axis, voxel, sa);
     const float lower = voxel.lower[axis], upper = voxel.upper[axis];

@@ -242,12 +242,6 @@ InstanceTree InstanceTree::moved(std::vector<Affine3> to_world, BuildMonitor* mo
 
 namespace {
 
-double surface_area(const BBox3f& b) {
-    const double dx = double(b.upper.x) - b.lower.x, dy = double(b.upper.y) - b.lower.y,
-                 dz = double(b.upper.z) - b.lower.z;
-    return 2.0 * (dx * dy + dy * dz + dz * dx);
-}
-
 // Calls leaf(node) for every leaf of `nodes` that `box` overlaps, by the builder's rule (box_binning.hpp):
 // below when lower < plane, above when upper > plane, and both when the box lies in the plane (the
 // builder picks one side by cost; either is exact, both needs no cost). No box is lost: a box in a
@@ -354,7 +348,7 @@ void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor, c
         if (monitor && monitor->cancelled()) throw BuildCancelled();
         how = "rebuilt";
         if (refit_top(*previous, boxes) &&
-            top_.stats().sah_cost * surface_area(top_.bounds()) <= refit_margin * previous->built_sah_cost_) {
+            top_.stats().sah_cost * area_in_double(top_.bounds()) <= refit_margin * previous->built_sah_cost_) {
             how = "refit";
             built_sah_cost_ = previous->built_sah_cost_;
             if (monitor) monitor->add(1.0);
@@ -362,7 +356,7 @@ void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor, c
     }
     if (how != std::string_view("refit")) {
         top_ = SweepBuilder(config_).build_binned(boxes, top_bins, monitor);
-        built_sah_cost_ = top_.stats().sah_cost * surface_area(top_.bounds());
+        built_sah_cost_ = top_.stats().sah_cost * area_in_double(top_.bounds());
     }
 
     stats_ = InstanceTreeStats();

@@ -77,12 +77,6 @@ struct CostModel {
     double leaf_cost(std::size_t n) const { return intersection * tests(n); }
 };
 
-inline double surface_area(const BBox3f& b) {
-    const double dx = double(b.upper.x) - b.lower.x, dy = double(b.upper.y) - b.lower.y,
-                 dz = double(b.upper.z) - b.lower.z;
-    return 2.0 * (dx * dy + dy * dz + dz * dx);
-}
-
 // ---------------------------------------------------------------------------------------------
 KDCAST_STEP_BEGIN(gather);
 // Step 1. One planar event where the clipped bounds have no extent along `axis`, else a start
@@ -168,7 +162,7 @@ KDCAST_STEP_BEGIN(sweep);
 // cheapest in `best` (ties: the earlier candidate, so the result never depends on timing).
 void sweep_axis(const EventKey* events, std::size_t n_events, std::size_t n_refs, int axis, const BBox3f& voxel,
                 const CostModel& cost, SplitCandidate& best, SweepTrace* trace) {
-    const double sa = surface_area(voxel);
+    const double sa = area_in_double(voxel);
     if (!(sa > 0.0)) return;  // a voxel without area has no plane worth testing
     const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
     const double e1 = double(voxel.upper[a1]) - voxel.lower[a1], e2 = double(voxel.upper[a2]) - voxel.lower[a2];
@@ -628,11 +622,11 @@ void compute_stats(Tree& tree, std::size_t primitives, const CostModel& cost) {
     s.sah_cost = 0.0;
     s.traversal_cost = cost.traversal;
     s.intersection_cost = cost.intersection;
-    const double root_area = surface_area(tree.bounds());
+    const double root_area = area_in_double(tree.bounds());
     bool first_leaf = true;
     tree.for_each_node([&](std::uint32_t index, const BBox3f& box, int depth) {
         const KdNode& n = tree.nodes()[index];
-        const double p = root_area > 0.0 ? surface_area(box) / root_area : 1.0;
+        const double p = root_area > 0.0 ? area_in_double(box) / root_area : 1.0;
         if (n.is_leaf()) {
             ++s.leaves;
             if (n.ref_count() == 0) ++s.empty_leaves;
