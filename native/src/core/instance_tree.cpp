@@ -24,25 +24,20 @@ namespace {
 
 std::string instance_name(std::size_t i) { return "instance_matrix[" + std::to_string(i) + "]"; }
 
-// What check_transform accepts, without the message: the parallel pass's test.
-bool transform_usable(const Affine3& a) {
-    for (double x : a.m)
-        if (!std::isfinite(x)) return false;
-    return a.determinant() != 0.0 && a.independence() >= InstanceTree::min_independence;
-}
-
-// Refuses what cannot be inverted, or not well enough for float32 rays.
-void check_transform(std::size_t i, const Affine3& a) {
+// Why `a` cannot place an instance (nullptr: it can): what cannot be inverted, or not well enough
+// for float32 rays. The parallel pass asks only whether; the error names the instance and says why.
+const char* transform_problem(const Affine3& a) {
     for (double x : a.m) {
-        if (std::isnan(x)) throw std::invalid_argument(instance_name(i) + " has a NaN entry");
-        if (!std::isfinite(x)) throw std::invalid_argument(instance_name(i) + " has an infinite entry");
+        if (std::isnan(x)) return " has a NaN entry";
+        if (!std::isfinite(x)) return " has an infinite entry";
     }
     if (a.determinant() == 0.0)
-        throw std::invalid_argument(instance_name(i) + " is singular (its 3x3 part has determinant 0): it flattens "
-                                                       "the mesh, so no ray can enter it through the inverse");
+        return " is singular (its 3x3 part has determinant 0): it flattens the mesh, so no ray can enter it "
+               "through the inverse";
     if (!(a.independence() >= InstanceTree::min_independence))
-        throw std::invalid_argument(instance_name(i) + " is nearly singular (its 3x3 part's columns are within 1e-9 of "
-                                                       "dependent): the inverse would lose every digit of float32");
+        return " is nearly singular (its 3x3 part's columns are within 1e-9 of dependent): the inverse would lose "
+               "every digit of float32";
+    return nullptr;
 }
 
 // Boxes covering every triangle of `tree`: per node at depth `depth` (or shallower leaf), the union
@@ -322,7 +317,7 @@ void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor, c
     std::atomic<bool> bad{false};
     parallel_for(n, 1024, config_.threads, [&](std::size_t b, std::size_t e) {
         for (std::size_t i = b; i < e; ++i) {
-            if (!transform_usable(to_world[i])) {
+            if (transform_problem(to_world[i])) {
                 bad.store(true, std::memory_order_relaxed);
                 continue;
             }
@@ -332,7 +327,9 @@ void InstanceTree::place(std::vector<Affine3> to_world, BuildMonitor* monitor, c
         }
     });
     if (bad.load())
-        for (std::size_t i = 0; i < n; ++i) check_transform(i, to_world[i]);
+        for (std::size_t i = 0; i < n; ++i)
+            if (const char* problem = transform_problem(to_world[i]))
+                throw std::invalid_argument(instance_name(i) + problem);
     world_bounds_ = BBox3f();
     for (std::size_t i = 0; i < n; ++i) {
         const BBox3f& b = boxes[i];
