@@ -30,8 +30,10 @@ EXPLANATIONS = {
             "count 0)",
     "p99": "99th percentile over the preview's pixels: 1 pixel in 100 costs more",
     "predicted": "SAH cost the builder predicted (stats['sah_cost']): the expected "
-                 "K_T x nodes + K_I x tests of a random ray through the tree's box, with no early "
-                 "stop at a hit",
+                 "K_T x nodes + K_I x leaf tests of a random ray through the tree's box, with no "
+                 "early stop at a hit. A leaf test takes a block of triangles together (the build's "
+                 "leaf_block, 4 by default), so this runs below a count of every triangle; the "
+                 "report also gives the prediction per triangle test",
     "measured": "Measured mean of K_T x nodes + K_I x tests over this view's camera rays that "
                 "entered the tree's box: closest hits stop early and camera rays are not random, "
                 "so the two differ; the gap shows how far the SAH's assumptions are from this view",
@@ -61,7 +63,15 @@ def summary(counts, tree_stats=None, accelerator="KDTREE", range_given=False):
     chosen = statistics[counter]
     low, high = counts.cost_range
     sah = statistics["sah"]
-    predicted = tree_stats.get("sah_cost") if (tree_stats and accelerator == "KDTREE") else None
+    kd = bool(tree_stats) and accelerator == "KDTREE"
+    predicted = tree_stats.get("sah_cost") if kd else None
+    # The same prediction in the counters' units (every triangle a test), where the tree has it
+    # (an instanced scene's top level does not).
+    per_ray = None
+    if kd and tree_stats.get("expected_nodes") is not None:
+        nodes, tests = float(tree_stats["expected_nodes"]), float(tree_stats["expected_tests"])
+        per_ray = {"nodes": nodes, "tests": tests,
+                   "sah": counts.traversal_cost * nodes + counts.intersection_cost * tests}
     return {
         "counter": counter,
         "unit": COUNTER_TEXTS[counter][2],
@@ -73,6 +83,7 @@ def summary(counts, tree_stats=None, accelerator="KDTREE", range_given=False):
         "pixels": statistics["pixels"],
         "entered": statistics["entered"],
         "sah_predicted": predicted,
+        "predicted_per_ray": per_ray,
         "sah_measured": sah["mean_entered"],
         "traversal_cost": counts.traversal_cost,
         "intersection_cost": counts.intersection_cost,
@@ -100,19 +111,23 @@ def markdown(cost):
              "scale viridis from {} (dark purple) to {} (yellow){}.".format(
                  cost["unit"], number(low), number(high),
                  "" if cost.get("range_given") else ", automatic: 0 .. the 99th percentile"), "",
-             "| per pixel | mean | 99th percentile | max | mean over rays that entered the tree |",
-             "|---|---|---|---|---|"]
+             "| per pixel | mean | 99th percentile | max | mean over rays that entered the tree "
+             "| the SAH's prediction for a random ray through the tree |",
+             "|---|---|---|---|---|---|"]
+    per_ray = cost.get("predicted_per_ray") or {}
+    optional = lambda value: "—" if value is None else "{:.4g}".format(value)  # noqa: E731
     for name, values in cost["per_pixel"].items():
-        lines.append("| {} | {:.4g} | {:.4g} | {:.4g} | {} |".format(
+        lines.append("| {} | {:.4g} | {:.4g} | {:.4g} | {} | {} |".format(
             COUNTER_TEXTS[name][2], values["mean"], values["p99"], values["max"],
-            "—" if values["mean_entered"] is None else "{:.4g}".format(values["mean_entered"])))
+            optional(values["mean_entered"]), optional(per_ray.get(name))))
     lines += ["", "{} of {} camera rays entered the tree's box. SAH cost: predicted by the builder "
                   "{}, measured over those rays {} (K_T = {}, K_I = {}).".format(
                       cost["entered"], cost["pixels"],
                       "—" if cost["sah_predicted"] is None else "{:.4g}".format(cost["sah_predicted"]),
                       "—" if cost["sah_measured"] is None else "{:.4g}".format(cost["sah_measured"]),
                       number(cost["traversal_cost"]), number(cost["intersection_cost"])),
-              "", "- predicted: " + EXPLANATIONS["predicted"] + ".",
+              "", "- predicted: " + EXPLANATIONS["predicted"] + "; per triangle test, in the "
+              "measured number's units: {}.".format(optional(per_ray.get("sah"))),
               "- measured: " + EXPLANATIONS["measured"] + "."]
     return lines
 

@@ -17,7 +17,7 @@ from .errors import UserError
 from .render_job import shading_name
 
 STAT_KEYS = ("triangles", "nodes", "leaves", "empty_leaves", "references", "min_depth",
-             "max_depth", "sah_cost", "memory_bytes", "build_seconds")
+             "max_depth", "sah_cost", "expected_nodes", "expected_tests", "memory_bytes", "build_seconds")
 # An instanced scene's numbers (tree_build.TreeBuild.store adds them; None for a flattened tree).
 INSTANCE_KEYS = ("instances", "meshes", "unique_triangles", "shown_triangles", "tree_instances",
                  "top_level_seconds", "update")

@@ -98,8 +98,16 @@ def test_record_keeps_the_summary_the_panel_shows(kdcast, goal):
     entered = (counts.nodes + counts.leaves) > 0
     sah = tree.stats["traversal_cost"] * counts.nodes.astype(float) + tree.stats["intersection_cost"] * counts.tests
     assert cost["sah_measured"] == pytest.approx(sah[entered].mean(), rel=1e-12)
+    # The prediction in the measured number's units: the tree's expected nodes and tests per ray.
+    kt, ki = tree.stats["traversal_cost"], tree.stats["intersection_cost"]
+    per_ray = cost["predicted_per_ray"]
+    assert (per_ray["nodes"], per_ray["tests"]) == (tree.stats["expected_nodes"], tree.stats["expected_tests"])
+    assert per_ray["sah"] == pytest.approx(kt * per_ray["nodes"] + ki * per_ray["tests"], rel=1e-12)
+    # The default blocks of 4 charge a leaf test per block: the builder's number is the lower one.
+    assert cost["sah_predicted"] < per_ray["sah"]
     # The linear list has no predicted cost; another shading clears the numbers.
-    assert cost_view.summary(job.counts, tree.stats, "BRUTE")["sah_predicted"] is None
+    brute = cost_view.summary(job.counts, tree.stats, "BRUTE")
+    assert brute["sah_predicted"] is None and brute["predicted_per_ray"] is None
     plain = job_for(kdcast, goal, settings(shading="SIMPLE"))
     plain.render()
     render_job.record(state, plain, 0.01)
@@ -113,6 +121,10 @@ def test_the_report_section_names_every_number(kdcast, goal):
     text = "\n".join(cost_view.markdown(cost))
     assert "## Cost view" in text and "shadow rays are not counted" in text
     assert "{:.4g}".format(cost["sah_predicted"]) in text and "{:.4g}".format(cost["sah_measured"]) in text
+    per_ray = cost["predicted_per_ray"]
+    assert "per triangle test, in the measured number's units: {:.4g}.".format(per_ray["sah"]) in text
+    assert "| nodes | " in text and " | {:.4g} |".format(per_ray["nodes"]) in text
+    assert " | {:.4g} |".format(per_ray["tests"]) in text
     for name in ("nodes", "leaves", "tests", "SAH cost"):
         assert "| {} |".format(name) in text
     assert cost_view.number(cost["range"][1]) in text

@@ -28,7 +28,8 @@ def test_report_after_build_and_both_renders(addon, kdcast, tmp_path):
     report = json.loads(json_path.read_text())
     assert set(REQUIRED) <= set(report)
     state = addon.session.state()
-    for key in ("triangles", "nodes", "leaves", "min_depth", "max_depth", "build_seconds"):
+    for key in ("triangles", "nodes", "leaves", "min_depth", "max_depth", "build_seconds", "sah_cost",
+                "expected_nodes", "expected_tests"):
         assert report[key] == state.stats[key]
     assert report["blender_version"] == bpy.app.version_string
     assert report["pixels"] == 1200 and report["shading"] == "shadows"

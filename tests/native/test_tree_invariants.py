@@ -185,6 +185,15 @@ def test_sah_cost_matches_the_tree():
         leaf = np.array([not c for c in children])
         expected = np.sum(area / area[0] * np.where(leaf, ki * -(-sizes // block), kt))
         assert tree.stats["sah_cost"] == pytest.approx(expected, rel=1e-4)
+        # The same expectation in RayCounts' units: interior nodes, and every triangle a test.
+        p = area / area[0]
+        assert tree.stats["expected_nodes"] == pytest.approx(np.sum(p[~leaf]), rel=1e-4)
+        assert tree.stats["expected_tests"] == pytest.approx(np.sum(p[leaf] * sizes[leaf]), rel=1e-4)
+        per_test = kt * tree.stats["expected_nodes"] + ki * tree.stats["expected_tests"]
+        if block == 1:
+            assert tree.stats["sah_cost"] == pytest.approx(per_test, rel=1e-12)
+        else:
+            assert tree.stats["sah_cost"] < per_test
         # The tree is worth building: cheaper than one leaf holding everything.
         assert tree.stats["sah_cost"] < ki * -(-len(mesh[1]) // block)
 

@@ -57,8 +57,13 @@ struct KdTreeStats {
     std::size_t triangles = 0, nodes = 0, leaves = 0, empty_leaves = 0, references = 0;
     int min_depth = 0, max_depth = 0;  // over leaves
     double sah_cost = 0.0;             // expected cost of a random ray, per the SAH
-    // The SAH's K_T and K_I the tree was built with: sah_cost is K_T * (expected interior nodes)
-    // + K_I * (expected triangle tests) of a ray through the root box, what RayCounts measure.
+    // The SAH's expectations for a random ray through the root box, every triangle of each leaf it
+    // reaches tested (no early stop): interior nodes and triangle tests, RayCounts' units.
+    // sah_cost is K_T * expected_nodes + K_I * (expected blocks of leaf_block triangles): the
+    // builder charges a leaf test per block, so with leaf_block > 1 it is below
+    // K_T * expected_nodes + K_I * expected_tests, the same prediction per triangle test.
+    double expected_nodes = 0.0, expected_tests = 0.0;
+    // The SAH's K_T and K_I the tree was built with.
     double traversal_cost = 0.0, intersection_cost = 0.0;
     double build_seconds = 0.0;
     std::size_t memory_bytes = 0;

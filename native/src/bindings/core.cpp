@@ -152,6 +152,8 @@ py::dict stats_dict(const KdTreeStats& s) {
     d["max_depth"] = s.max_depth;
     d["references"] = s.references;
     d["sah_cost"] = s.sah_cost;
+    d["expected_nodes"] = s.expected_nodes;
+    d["expected_tests"] = s.expected_tests;
     d["traversal_cost"] = decimal(float(s.traversal_cost));
     d["intersection_cost"] = decimal(float(s.intersection_cost));
     d["build_seconds"] = s.build_seconds;
@@ -340,8 +342,10 @@ void bind_core(py::module_& m) {
             return out;
         }, py::arg("traversal_cost"), py::arg("intersection_cost"),
         "K_T * nodes + K_I * tests per ray (float64): the SAH's cost of each ray; compare its mean\n"
-        "over the rays that entered the tree with tree.stats['sah_cost'] (built with K_T, K_I =\n"
-        "stats['traversal_cost'], stats['intersection_cost']).")
+        "over the rays that entered the tree with K_T * tree.stats['expected_nodes'] + K_I *\n"
+        "tree.stats['expected_tests'], the builder's prediction in the same units (K_T, K_I =\n"
+        "stats['traversal_cost'], stats['intersection_cost']). stats['sah_cost'], the cost the\n"
+        "builder minimised, charges K_I per block of leaf_block triangles, so it runs lower.")
         .def("__len__", [](const Counts& c) { return c.nodes.size(); })
         .def("__repr__", [](const Counts& c) {
             return "<kdcast.RayCounts of " + std::to_string(c.nodes.size()) + " rays: " + std::to_string(total(c.nodes)) +

@@ -619,7 +619,7 @@ void compute_stats(Tree& tree, std::size_t primitives, const CostModel& cost) {
     s.references = tree.refs().size();
     s.leaves = s.empty_leaves = 0;
     s.min_depth = s.max_depth = 0;
-    s.sah_cost = 0.0;
+    s.sah_cost = s.expected_nodes = s.expected_tests = 0.0;
     s.traversal_cost = cost.traversal;
     s.intersection_cost = cost.intersection;
     const double root_area = area_in_double(tree.bounds());
@@ -634,8 +634,10 @@ void compute_stats(Tree& tree, std::size_t primitives, const CostModel& cost) {
             s.max_depth = first_leaf ? depth : std::max(s.max_depth, depth);
             first_leaf = false;
             s.sah_cost += p * cost.leaf_cost(n.ref_count());
+            s.expected_tests += p * double(n.ref_count());
         } else {
             s.sah_cost += p * cost.traversal;
+            s.expected_nodes += p;
         }
     });
     s.memory_bytes = tree.memory_bytes();
