@@ -103,6 +103,11 @@ def number(value):
     return "{:.3g}".format(value)
 
 
+def _report_number(value):
+    """A report cell: four significant digits, or "—" where there is no number."""
+    return "—" if value is None else "{:.4g}".format(value)
+
+
 def markdown(cost):
     """The report's "Cost view" section (lines) of a summary."""
     low, high = cost["range"]
@@ -115,19 +120,17 @@ def markdown(cost):
              "| the SAH's prediction for a random ray through the tree |",
              "|---|---|---|---|---|---|"]
     per_ray = cost.get("predicted_per_ray") or {}
-    optional = lambda value: "—" if value is None else "{:.4g}".format(value)  # noqa: E731
     for name, values in cost["per_pixel"].items():
         lines.append("| {} | {:.4g} | {:.4g} | {:.4g} | {} | {} |".format(
             COUNTER_TEXTS[name][2], values["mean"], values["p99"], values["max"],
-            optional(values["mean_entered"]), optional(per_ray.get(name))))
+            _report_number(values["mean_entered"]), _report_number(per_ray.get(name))))
     lines += ["", "{} of {} camera rays entered the tree's box. SAH cost: predicted by the builder "
                   "{}, measured over those rays {} (K_T = {}, K_I = {}).".format(
-                      cost["entered"], cost["pixels"],
-                      "—" if cost["sah_predicted"] is None else "{:.4g}".format(cost["sah_predicted"]),
-                      "—" if cost["sah_measured"] is None else "{:.4g}".format(cost["sah_measured"]),
+                      cost["entered"], cost["pixels"], _report_number(cost["sah_predicted"]),
+                      _report_number(cost["sah_measured"]),
                       number(cost["traversal_cost"]), number(cost["intersection_cost"])),
               "", "- predicted: " + EXPLANATIONS["predicted"] + "; per triangle test, in the "
-              "measured number's units: {}.".format(optional(per_ray.get("sah"))),
+              "measured number's units: {}.".format(_report_number(per_ray.get("sah"))),
               "- measured: " + EXPLANATIONS["measured"] + "."]
     return lines
 
