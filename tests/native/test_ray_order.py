@@ -178,3 +178,58 @@ def test_counts_do_not_depend_on_the_order():
         _, alone = tree.intersect(o[i:i + 1], d[i:i + 1], t_max=3.0, stats=True)
         assert (together.nodes[i], together.leaves[i], together.tests[i]) == (alone.nodes[0], alone.leaves[0],
                                                                                alone.tests[0])
+
+
+def camera_bounce_rays(rng, tree, mesh, width, height):
+    """Bounce rays from a camera's hits, in the camera's row-major order: random directions in
+    the hemisphere of each hit's geometric normal (turned toward the camera), from just before it.
+    What an ambient-occlusion pass of a script sends: consecutive rays start near each other."""
+    o, d = geometry.camera_rays((9.0, -7.0, 5.0), (0.0, 0.0, 0.5), width, height)
+    hits = tree.intersect(o, d)
+    hit = hits.triangle >= 0
+    v, tri = mesh
+    corners = np.asarray(v, np.float64)[np.asarray(tri)[hits.triangle[hit]]]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals *= np.where(np.sum(normals * d[hit], axis=1) > 0, -1.0, 1.0)[:, None]
+    bounce = geometry.random_directions(rng, int(hit.sum())).astype(np.float64)
+    bounce *= np.where(np.sum(bounce * normals, axis=1) < 0, -1.0, 1.0)[:, None]
+    start = o[hit] + d[hit] * (hits.t[hit] * (1.0 - 1e-4))[:, None]
+    return np.ascontiguousarray(start, np.float32), np.ascontiguousarray(bounce, np.float32)
+
+
+def test_auto_sorts_a_local_batch_window_by_window_and_keeps_every_hit():
+    # More rays than three of ray_batch.hpp's 4096-ray windows, the last one partial: 'auto' sorts
+    # each window on its own (the plan 'windows'), 'sorted' the whole batch; both must give the
+    # hits and counts of the given order.
+    rng = np.random.default_rng(21)
+    mesh = geometry.goal_scene(6000)
+    tree = kdcast.KdTree(*mesh)
+    o, d = camera_bounce_rays(rng, tree, mesh, 200, 150)
+    assert len(o) > 3 * 4096 and len(o) % 4096
+    assert tree._trace_plan(o, d) == "windows"
+    assert tree._trace_plan(o, d, ray_order="sorted") == "whole"
+    assert tree._trace_plan(o, d, ray_order="given") == "given"
+    assert_orders_agree(tree, o, d, 4.0, t_min=1e-4)
+    _, want = tree.intersect(o, d, t_max=4.0, stats=True, ray_order="given")
+    _, got = tree.intersect(o, d, t_max=4.0, stats=True, threads=2)
+    for field in ("nodes", "leaves", "tests"):
+        np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=field)
+
+
+def test_the_plan_follows_the_batch():
+    rng = np.random.default_rng(22)
+    mesh = geometry.goal_scene(3000)
+    tree = kdcast.KdTree(*mesh)
+    o, d = camera_bounce_rays(rng, tree, mesh, 128, 96)
+    # The same rays shuffled: consecutive rays start anywhere, a window would hold no region.
+    shuffle = rng.permutation(len(o))
+    assert tree._trace_plan(o[shuffle], d[shuffle]) == "whole"
+    # One window's worth or fewer: the whole batch is one window.
+    assert tree._trace_plan(o[:4096], d[:4096]) == "whole"
+    # Every ray from one point: the sort keys on directions, which windows would split.
+    one = np.tile(o[:1], (len(o), 1))
+    assert tree._trace_plan(one, d) == "whole"
+    # A camera grid fills packets as it comes.
+    co, cd = geometry.camera_rays((9.0, -7.0, 5.0), (0.0, 0.0, 0.5), 128, 96)
+    assert tree._trace_plan(co, cd) == "given"
+    assert_orders_agree(tree, o[shuffle], d[shuffle], 3.0)

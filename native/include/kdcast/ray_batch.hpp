@@ -5,6 +5,9 @@
 //
 // Sorted, a batch is traced in chunks of consecutive rays of the coherent order; each worker
 // copies its chunk's rays into a buffer of its own and writes each hit back to the ray's index.
+// Where consecutive rays already start near each other (bounce rays made from a camera's hits, in
+// its order), each window of sort_window rays is sorted on its own instead: the copy and the
+// write-back then stay inside the window, in cache, and the windows sort on every thread.
 #pragma once
 #include <algorithm>
 #include <cstddef>
@@ -25,7 +28,8 @@ namespace kdcast {
 // The order a batch is traced in.
 enum class RayOrder : std::uint8_t {
     // sorted where packets exist (the kd-tree with the watertight test), the batch can fill
-    // several of them and its given order fills few (given_order_is_coherent); given otherwise
+    // several of them and its given order fills few (given_order_is_coherent); given otherwise.
+    // Sorted window by window where the given order is local (given_order_is_local).
     automatic = 0,
     // packets of consecutive rays, as given: for callers that already send coherent rays
     given = 1,
@@ -44,18 +48,33 @@ constexpr std::size_t batch_grain = 1024;
 // The smallest batch `automatic` sorts: below it the rays fill too few packets to gain.
 constexpr std::size_t automatic_sort_minimum = 2 * packet_size;
 
-// Whether a batch of `count` rays through Accel with Test is traced in the coherent order.
+// How a batch is traced.
+enum class TracePlan : std::uint8_t {
+    given,    // in the given order
+    windows,  // each window of sort_window consecutive rays in its own coherent order
+    whole,    // in the coherent order of the whole batch
+};
+
+// Rays a window of TracePlan::windows holds: its rays (128 KB) and hits stay in the second-level
+// cache, and it holds enough rays of each packet class to fill packets as the whole batch's order
+// does (docs/benchmarks.md, round 7; windows of 1024 filled them worse).
+constexpr std::size_t sort_window = 4096;
+
+// The plan for a batch of `count` rays through Accel with Test.
 template <class Test, class Accel, class Real>
-bool traced_sorted(RayOrder order, const RayT<Real>* rays, std::size_t count) {
+TracePlan trace_plan(RayOrder order, const RayT<Real>* rays, std::size_t count) {
     constexpr bool has_packets = std::is_same_v<Accel, KdTree> && std::is_same_v<Test, WatertightTest>;
     if constexpr (!has_packets || !std::is_same_v<Real, float>) {
-        return false;
+        return TracePlan::given;
     } else {
-        if (order == RayOrder::given || count > std::numeric_limits<std::uint32_t>::max()) return false;
-        if (order == RayOrder::sorted) return true;
+        if (order == RayOrder::given || count > std::numeric_limits<std::uint32_t>::max()) return TracePlan::given;
+        if (order == RayOrder::sorted) return TracePlan::whole;
         // Sorting costs a pass over the rays and a copy of each: it pays where the given order
         // leaves most packets unformed.
-        return count >= automatic_sort_minimum && !given_order_is_coherent(rays, count, packet_size);
+        if (count < automatic_sort_minimum || given_order_is_coherent(rays, count, packet_size)) return TracePlan::given;
+        // Sorting the whole batch scatters every hit's write-back over the caller's arrays;
+        // windows keep it local, and cost no packets where the given order is local already.
+        return count > sort_window && given_order_is_local(rays, count) ? TracePlan::windows : TracePlan::whole;
     }
 }
 
@@ -63,24 +82,39 @@ bool traced_sorted(RayOrder order, const RayT<Real>* rays, std::size_t count) {
 // order it is traced, on `threads` threads: chunk_rays[k] is the batch's ray number indices[k],
 // or first + k where indices is null (the given order: no copy).
 template <class Real, class Chunk>
-void for_each_chunk(const RayT<Real>* rays, std::size_t count, bool sorted, int threads, Chunk&& chunk) {
+void for_each_chunk(const RayT<Real>* rays, std::size_t count, TracePlan plan, int threads, Chunk&& chunk) {
+    if constexpr (!std::is_same_v<Real, float>) plan = TracePlan::given;  // only float rays are sorted
     std::vector<std::uint32_t> order;
     if constexpr (std::is_same_v<Real, float>) {
-        if (sorted) coherent_order(rays, count, order);
+        if (plan == TracePlan::whole) coherent_order(rays, count, order);
+    }
+    // Copies the rays order[from, to) names (batch indices) into a buffer and hands them over.
+    const auto gathered_chunk = [&](const std::uint32_t* indices, std::size_t n, std::size_t first) {
+        // Raw storage: an array of rays would first be filled with default ones (32 KB a chunk).
+        alignas(RayT<Real>) unsigned char storage[batch_grain * sizeof(RayT<Real>)];
+        RayT<Real>* gathered = reinterpret_cast<RayT<Real>*>(storage);
+        for (std::size_t k = 0; k < n; ++k) new (gathered + k) RayT<Real>(rays[indices[k]]);
+        chunk(std::launder(gathered), n, first, indices);
+    };
+    if (plan == TracePlan::windows) {
+        parallel_for(count, sort_window, threads, [&](std::size_t begin, std::size_t end) {
+            std::vector<std::uint32_t> window_order;
+            for (std::size_t w = begin; w < end; w += sort_window) {
+                const std::size_t n = std::min(end, w + sort_window) - w;
+                if constexpr (std::is_same_v<Real, float>) coherent_order(rays + w, n, window_order);
+                for (std::uint32_t& i : window_order) i += std::uint32_t(w);  // window -> batch index
+                for (std::size_t b = 0; b < n; b += batch_grain)
+                    gathered_chunk(window_order.data() + b, std::min(n - b, batch_grain), w + b);
+            }
+        });
+        return;
     }
     // parallel_for hands a single thread the whole range: cut it into chunks here.
     parallel_for(count, batch_grain, threads, [&](std::size_t begin, std::size_t end) {
         for (std::size_t b = begin; b < end; b += batch_grain) {
             const std::size_t e = std::min(end, b + batch_grain);
-            if (order.empty()) {
-                chunk(rays + b, e - b, b, nullptr);
-                continue;
-            }
-            // Raw storage: an array of rays would first be filled with default ones (32 KB a chunk).
-            alignas(RayT<Real>) unsigned char storage[batch_grain * sizeof(RayT<Real>)];
-            RayT<Real>* gathered = reinterpret_cast<RayT<Real>*>(storage);
-            for (std::size_t k = b; k < e; ++k) new (gathered + (k - b)) RayT<Real>(rays[order[k]]);
-            chunk(std::launder(gathered), e - b, b, order.data() + b);
+            if (order.empty()) chunk(rays + b, e - b, b, nullptr);
+            else gathered_chunk(order.data() + b, e - b, b);
         }
     });
 }
@@ -92,7 +126,7 @@ template <class Test, class Accel, class Sink>
 void intersect_batch(const Accel& accel, const RayT<typename Test::Real>* rays, std::size_t count, RayOrder order,
                      int threads, RayCounts* counts, Sink&& sink) {
     using Real = typename Test::Real;
-    for_each_chunk(rays, count, traced_sorted<Test, Accel>(order, rays, count), threads,
+    for_each_chunk(rays, count, trace_plan<Test, Accel>(order, rays, count), threads,
                    [&](const RayT<Real>* chunk, std::size_t n, std::size_t first,
                        const std::uint32_t* indices) {
                        HitT<Real> hits[batch_grain];
@@ -112,7 +146,7 @@ template <class Test, class Accel, class Sink>
 void occluded_batch(const Accel& accel, const RayT<typename Test::Real>* rays, std::size_t count, RayOrder order,
                     int threads, RayCounts* counts, Sink&& sink) {
     using Real = typename Test::Real;
-    for_each_chunk(rays, count, traced_sorted<Test, Accel>(order, rays, count), threads,
+    for_each_chunk(rays, count, trace_plan<Test, Accel>(order, rays, count), threads,
                    [&](const RayT<Real>* chunk, std::size_t n, std::size_t first,
                        const std::uint32_t* indices) {
                        bool occluded[batch_grain];

@@ -35,6 +35,15 @@ std::uint32_t packet_class(const Vec3f& direction);
 constexpr std::size_t coherence_samples = 64;
 bool given_order_is_coherent(const Ray* rays, std::size_t count, std::size_t window);
 
+// Whether consecutive rays of the batch mostly start near each other: at least half of the
+// neighbouring pairs in up to coherence_samples stretches of local_stretch rays, spread evenly
+// over the batch, start within 1/64 of the sampled origins' extent (on every axis). Bounce rays
+// made from a camera's hits in its order do; the same rays shuffled, and rays that all start at
+// one point (the sort keys on their directions then), do not. Such a batch sorts window by window
+// (ray_batch.hpp) as well as whole.
+constexpr std::size_t local_stretch = 16;
+bool given_order_is_local(const Ray* rays, std::size_t count);
+
 // order[k] = the index of the ray that comes k-th in the coherent order: ascending keys, rays of
 // equal keys in their given order. Resizes `order` to `count` (at most 2^32 rays).
 void coherent_order(const Ray* rays, std::size_t count, std::vector<std::uint32_t>& order);

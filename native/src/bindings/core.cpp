@@ -382,7 +382,8 @@ void bind_core(py::module_& m) {
              "'fast' (Moller-Trumbore, not watertight) or 'float64' (watertight in double on float64 rays).\n"
              "stats=True returns (hits, kdcast.RayCounts): each ray's nodes, leaves and triangle tests.\n"
              "ray_order: 'auto' (default: a batch whose order fills few packets is traced sorted into a\n"
-             "coherent one), 'given' or 'sorted'; the hits and counts are the same either way.")
+             "coherent one, window by window where consecutive rays start near each other), 'given' or\n"
+             "'sorted' (the whole batch); the hits and counts are the same either way.")
         .def("occluded", &occluded_query<KdTree>, py::arg("origins"), py::arg("directions"), py::arg("t_max"),
              py::arg("t_min") = 0.0, py::arg("threads") = py::none(),
              py::arg("intersector") = name_of(triangle_tests, default_triangle_test), py::arg("stats") = false,
@@ -390,6 +391,19 @@ void bind_core(py::module_& m) {
              "Whether anything is hit with t in [t_min, t_max] (any hit, early exit).\n"
              "stats=True returns (occluded, kdcast.RayCounts); tests stop at the answering hit.\n"
              "ray_order: as in intersect().")
+        .def("_trace_plan",
+             [](const KdTree& tree, const py::handle& origins, const py::handle& directions, const std::string& ray_order) {
+                 const std::vector<Ray> rays = rays_from_arrays<float>(origins, directions, py::float_(0.0), py::none());
+                 switch (trace_plan<WatertightTest, KdTree>(choice_arg(ray_orders, ray_order, "ray_order"), rays.data(), rays.size())) {
+                     case TracePlan::windows: return "windows";
+                     case TracePlan::whole: return "whole";
+                     default: return "given";
+                 }
+             },
+             py::arg("origins"), py::arg("directions"), py::arg("ray_order") = name_of(ray_orders, default_ray_order),
+             "How intersect() / occluded() would trace these rays (ray_batch.hpp): 'given' (in their\n"
+             "order), 'windows' (each window of consecutive rays sorted on its own) or 'whole' (the\n"
+             "whole batch sorted). For tests and benchmarks; the hits never depend on it.")
         .def("boxes", &boxes,
              "(lower, upper, depth) of every node in depth-first pre-order: a parent, then its whole\n"
              "below subtree, then its above subtree.")

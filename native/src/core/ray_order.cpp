@@ -229,6 +229,25 @@ bool given_order_is_coherent(const Ray* rays, std::size_t count, std::size_t win
     return 2 * coherent >= samples;
 }
 
+bool given_order_is_local(const Ray* rays, std::size_t count) {
+    if (count < local_stretch) return false;
+    const std::size_t stretches = count / local_stretch, samples = std::min(stretches, coherence_samples);
+    const auto stretch = [&](std::size_t s) { return rays + (s * stretches / samples) * local_stretch; };
+    Vec3f lo = rays[0].origin, hi = lo;
+    for (std::size_t s = 0; s < samples; ++s)
+        for (std::size_t k = 0; k < local_stretch; ++k) {
+            lo = min(lo, stretch(s)[k].origin);
+            hi = max(hi, stretch(s)[k].origin);
+        }
+    const float reach = max_component(hi - lo) / 64.0f;
+    if (!(reach > 0.0f)) return false;  // one origin
+    std::size_t near = 0;
+    for (std::size_t s = 0; s < samples; ++s)
+        for (std::size_t k = 1; k < local_stretch; ++k)
+            near += max_component(abs(stretch(s)[k].origin - stretch(s)[k - 1].origin)) <= reach ? 1 : 0;
+    return 2 * near >= samples * (local_stretch - 1);
+}
+
 void coherent_order(const Ray* rays, std::size_t count, std::vector<std::uint32_t>& order) {
     order.resize(count);
     if (count == 0) return;
