@@ -198,14 +198,14 @@ def camera_bounce_rays(rng, tree, mesh, width, height):
 
 
 def test_auto_sorts_a_local_batch_window_by_window_and_keeps_every_hit():
-    # More rays than three of ray_batch.hpp's 4096-ray windows, the last one partial: 'auto' sorts
+    # More rays than two of ray_batch.hpp's 8192-ray windows, the last one partial: 'auto' sorts
     # each window on its own (the plan 'windows'), 'sorted' the whole batch; both must give the
     # hits and counts of the given order.
     rng = np.random.default_rng(21)
     mesh = geometry.goal_scene(6000)
     tree = kdcast.KdTree(*mesh)
-    o, d = camera_bounce_rays(rng, tree, mesh, 200, 150)
-    assert len(o) > 3 * 4096 and len(o) % 4096
+    o, d = camera_bounce_rays(rng, tree, mesh, 240, 180)
+    assert len(o) > 2 * 8192 and len(o) % 8192
     assert tree._trace_plan(o, d) == "windows"
     assert tree._trace_plan(o, d, ray_order="sorted") == "whole"
     assert tree._trace_plan(o, d, ray_order="given") == "given"
@@ -225,7 +225,7 @@ def test_the_plan_follows_the_batch():
     shuffle = rng.permutation(len(o))
     assert tree._trace_plan(o[shuffle], d[shuffle]) == "whole"
     # One window's worth or fewer: the whole batch is one window.
-    assert tree._trace_plan(o[:4096], d[:4096]) == "whole"
+    assert tree._trace_plan(o[:8192], d[:8192]) == "whole"
     # Every ray from one point: the sort keys on directions, which windows would split.
     one = np.tile(o[:1], (len(o), 1))
     assert tree._trace_plan(one, d) == "whole"

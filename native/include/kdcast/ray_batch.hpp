@@ -55,10 +55,12 @@ enum class TracePlan : std::uint8_t {
     whole,    // in the coherent order of the whole batch
 };
 
-// Rays a window of TracePlan::windows holds: its rays (128 KB) and hits stay in the second-level
-// cache, and it holds enough rays of each packet class to fill packets as the whole batch's order
-// does (docs/benchmarks.md, round 7; windows of 1024 filled them worse).
-constexpr std::size_t sort_window = 4096;
+// Rays a window of TracePlan::windows holds: its rays (256 KB) and hits stay in the second-level
+// cache. Each class's first and last packet in a window is partial, and its rare classes fill
+// few: the windows cost more instructions than the whole batch's order (8 % more on goal-100k's
+// bounce rays) and still run faster, the copies' misses being the larger cost. 4,096 rays gained
+// less, 16,384 no more (docs/benchmarks.md, round 7).
+constexpr std::size_t sort_window = 8192;
 
 // The plan for a batch of `count` rays through Accel with Test.
 template <class Test, class Accel, class Real>
