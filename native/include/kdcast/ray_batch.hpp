@@ -85,12 +85,7 @@ TracePlan trace_plan(RayOrder order, const RayT<Real>* rays, std::size_t count) 
 // or first + k where indices is null (the given order: no copy).
 template <class Real, class Chunk>
 void for_each_chunk(const RayT<Real>* rays, std::size_t count, TracePlan plan, int threads, Chunk&& chunk) {
-    if constexpr (!std::is_same_v<Real, float>) plan = TracePlan::given;  // only float rays are sorted
-    std::vector<std::uint32_t> order;
-    if constexpr (std::is_same_v<Real, float>) {
-        if (plan == TracePlan::whole) coherent_order(rays, count, order);
-    }
-    // Copies the rays order[from, to) names (batch indices) into a buffer and hands them over.
+    // Copies the n rays `indices` names (batch indices) into a buffer and hands them to chunk.
     const auto gathered_chunk = [&](const std::uint32_t* indices, std::size_t n, std::size_t first) {
         // Raw storage: an array of rays would first be filled with default ones (32 KB a chunk).
         alignas(RayT<Real>) unsigned char storage[batch_grain * sizeof(RayT<Real>)];
@@ -98,18 +93,22 @@ void for_each_chunk(const RayT<Real>* rays, std::size_t count, TracePlan plan, i
         for (std::size_t k = 0; k < n; ++k) new (gathered + k) RayT<Real>(rays[indices[k]]);
         chunk(std::launder(gathered), n, first, indices);
     };
-    if (plan == TracePlan::windows) {
-        parallel_for(count, sort_window, threads, [&](std::size_t begin, std::size_t end) {
-            std::vector<std::uint32_t> window_order;
-            for (std::size_t w = begin; w < end; w += sort_window) {
-                const std::size_t n = std::min(end, w + sort_window) - w;
-                if constexpr (std::is_same_v<Real, float>) coherent_order(rays + w, n, window_order);
-                for (std::uint32_t& i : window_order) i += std::uint32_t(w);  // window -> batch index
-                for (std::size_t b = 0; b < n; b += batch_grain)
-                    gathered_chunk(window_order.data() + b, std::min(n - b, batch_grain), w + b);
-            }
-        });
-        return;
+    std::vector<std::uint32_t> order;
+    if constexpr (std::is_same_v<Real, float>) {  // trace_plan sorts only float rays
+        if (plan == TracePlan::windows) {
+            parallel_for(count, sort_window, threads, [&](std::size_t begin, std::size_t end) {
+                std::vector<std::uint32_t> window_order;
+                for (std::size_t w = begin; w < end; w += sort_window) {
+                    const std::size_t n = std::min(end, w + sort_window) - w;
+                    coherent_order(rays + w, n, window_order);
+                    for (std::uint32_t& i : window_order) i += std::uint32_t(w);  // window -> batch index
+                    for (std::size_t b = 0; b < n; b += batch_grain)
+                        gathered_chunk(window_order.data() + b, std::min(n - b, batch_grain), w + b);
+                }
+            });
+            return;
+        }
+        if (plan == TracePlan::whole) coherent_order(rays, count, order);
     }
     // parallel_for hands a single thread the whole range: cut it into chunks here.
     parallel_for(count, batch_grain, threads, [&](std::size_t begin, std::size_t end) {
